@@ -8,12 +8,18 @@ where dt = T / (N*S) is the physics timestep.  A *signal* sample is the state
 [qpos, qvel, act] at that instant followed by the model's sensordata (computed by MuJoCo
 for the same instant), so costs and path constraints are functions of samples.
 
-Sensitivities are forward differences of perturbed rollouts: for every interval the
-nominal input and one perturbation per input component (state, control, T) go into one
-``mujoco.rollout`` call, which runs all of them on a thread pool with the GIL released.
+Two sensitivity strategies give the same derivatives (``sensitivity=``):
+
+* ``"transition_fd"`` (default): chain ``mjd_transitionFD``'s one-step Jacobians over the
+  substeps (:class:`TransitionFDSensitivity`), intervals spread over a thread pool; its
+  finite differences skip the position stage for velocity/activation/control
+  perturbations.  Measured on the gait model (25 intervals x 5 steps, 2 threads): 42 ms
+  per linearisation against 79 ms for perturbed rollouts (scripts/bench_lower_level.py).
+* ``"rollout"``: forward differences of perturbed rollouts — for every interval the
+  nominal input and one perturbation per input component (state, control, T) in one
+  ``mujoco.rollout`` call on a thread pool with the GIL released.
+
 A perturbation of T needs a different timestep, so those rollouts use a second MjModel.
-The alternative, chaining ``mjd_transitionFD`` over the substeps, is implemented in
-:class:`TransitionFDSensitivity` for comparison (``scripts/bench_lower_level.py``).
 """
 
 from __future__ import annotations
@@ -95,7 +101,7 @@ class IntervalDynamics:
     SENSITIVITIES = ("rollout", "transition_fd")
 
     def __init__(self, model: Model, n_intervals: int, substeps: int, *, nthread: int | None = None,
-                 fd_step: float = 1e-6, scale: np.ndarray | None = None, sensitivity: str = "rollout"):
+                 fd_step: float = 1e-6, scale: np.ndarray | None = None, sensitivity: str = "transition_fd"):
         if n_intervals < 1 or substeps < 1:
             raise ConfigError("need at least one interval and one substep")
         self.model = model

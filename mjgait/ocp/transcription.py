@@ -43,7 +43,7 @@ class MultipleShooting:
     """The NLP of a problem: variable layout, bounds, and the callbacks IPOPT needs."""
 
     def __init__(self, problem: Problem, *, nthread: int | None = None, fd_step: float = 1e-6,
-                 sensitivity: str = "rollout"):
+                 sensitivity: str = "transition_fd"):
         problem.validate()
         self.problem = problem
         m = problem.model
