@@ -140,6 +140,38 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     return summary
 
 
+COARSE_INTERVALS = 15
+"""Mesh of the cold start's first predictive solve.  On finer meshes the solve from the
+tracked stride pattern can settle in a worse local optimum (measured at 25 intervals, J11
+seed weights: straight-ish swing knee, 20 deg, J 0.730) than the coarse solution refined
+(swing knee 54 deg, J 0.632)."""
+
+
+def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
+    """The built-in start: track the stride pattern, solve the predictive problem on the
+    coarse mesh, and hand its (resampled) solution to the requested mesh."""
+    n0 = min(job.n_intervals, COARSE_INTERVALS)
+    stages = 2 if n0 == job.n_intervals else 3
+    print(f"stage 1/{stages}: tracking the built-in stride pattern ({n0} intervals)", file=stream, flush=True)
+    g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
+                      options={"max_iter": min(400, job.max_iter)})  # every stage obeys --max-iter
+    extra["guess"] = "built-in stride pattern, tracked"
+    extra["guess_stage"] = {"success": g.success, "iterations": g.iterations, "wall_s": g.wall_s}
+    guess = g.as_guess()
+    if stages == 3:
+        print(f"stage 2/3: predictive solve on the coarse mesh ({n0} intervals)", file=stream, flush=True)
+        prob0 = walking_problem(model, cost, speed=job.speed, n_intervals=n0, name="predictive, coarse mesh")
+        s0 = solve(prob0, guess, warm=True, nthread=job.nthread, print_every=job.print_every,
+                   options={"max_iter": job.max_iter, **job.options}, stream=stream,
+                   meta={"stage": "coarse mesh"})
+        extra["coarse_stage"] = {"success": s0.success, "iterations": s0.iterations, "wall_s": s0.wall_s,
+                                 "n_intervals": n0, "cost": s0.cost}
+        extra["guess"] = f"built-in stride pattern, tracked, predictive on {n0} intervals, refined"
+        guess = s0.as_guess().resampled(job.n_intervals)
+    print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
+    return guess
+
+
 def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=None) -> tuple[Solution, dict]:
     """Predictive walking: min cost at the prescribed speed, free stride frequency."""
     stream = stream or sys.stdout
@@ -153,20 +185,12 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
     if job.guess is not None:
         guess = load_guess(job.guess, model, job.n_intervals)
         extra["guess"] = str(job.guess)
-        warm = True
     else:
-        print("stage 1/2: tracking the built-in stride pattern (the predictive guess)", file=stream, flush=True)
-        g = default_guess(model, job.n_intervals, speed=job.speed, nthread=job.nthread,
-                          print_every=job.print_every)
-        extra["guess"] = "built-in stride pattern, tracked"
-        extra["guess_stage"] = {"success": g.success, "iterations": g.iterations, "wall_s": g.wall_s}
-        guess = g.as_guess()
-        warm = True
-        print("stage 2/2: predictive solve", file=stream, flush=True)
+        guess = _cold_guess(job, model, cost, extra, stream)
     prob = walking_problem(model, cost, speed=job.speed, n_intervals=job.n_intervals, substeps=job.substeps,
                            name=f"predictive {cost_name.upper()}")
     opts = {"max_iter": job.max_iter, **job.options}
-    sol = solve(prob, guess, warm=warm, nthread=job.nthread, print_every=job.print_every, options=opts,
+    sol = solve(prob, guess, warm=True, nthread=job.nthread, print_every=job.print_every, options=opts,
                 callback=job.callback, stream=stream, meta={"problem": prob.name})
     extra["wall_total_s"] = time.perf_counter() - t0
     return sol, write_outputs(job, sol, model, extra, reference)
