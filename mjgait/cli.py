@@ -70,9 +70,10 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _track(args: argparse.Namespace) -> int:
-    from .studies.walking import track
+    from .studies.walking import DEFAULT_TRACKING_WEIGHT, track
 
-    return _with_logger(args, "track", lambda job: track(job, weight=args.weight))
+    weight = DEFAULT_TRACKING_WEIGHT if args.weight is None else args.weight
+    return _with_logger(args, "track", lambda job: track(job, weight=weight))
 
 
 def _report(summary: dict, out) -> None:
@@ -199,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
         add_bilevel_toy_parser(bsub)
 
     p = sub.add_parser("track", help="tracking simulation of measured joint angles and GRFs")
-    p.add_argument("--weight", type=float, default=5.0, help="weight of the tracking term vs effort")
+    p.add_argument("--weight", type=float, default=None,
+                   help="weight of the tracking term vs effort (default 10)")
     _add_walking_args(p)
     p.set_defaults(func=_track)
 

@@ -196,7 +196,12 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
     return sol, write_outputs(job, sol, model, extra, reference)
 
 
-def track(job: WalkingJob, *, weight: float = 5.0, track_grf: bool = True, stream=None) -> tuple[Solution, dict]:
+DEFAULT_TRACKING_WEIGHT = 10.0
+"""Tracking term vs activation cubed.  At 25 intervals weight 5 left E_grf at 0.51 SD
+(group floors); 10 gives E 0.38 (kinematics) / 0.49 (GRF)."""
+
+
+def track(job: WalkingJob, *, weight: float = DEFAULT_TRACKING_WEIGHT, track_grf: bool = True, stream=None) -> tuple[Solution, dict]:
     """Tracking of measured joint angles and GRFs (group SD floors) plus activation
     cubed — the seed's "Tracking Sim"."""
     stream = stream or sys.stdout
