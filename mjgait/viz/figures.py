@@ -143,7 +143,7 @@ def bilevel_figure(history, path: str | Path, *, true_weights: Sequence[float] |
     if true_weights is not None:
         ax2 = ax.twinx()
         err = [float(np.linalg.norm(np.asarray(h.best_w) - np.asarray(true_weights))) for h in history]
-        ax2.plot(gen, err, color="tab:blue", label="||w - w*||")
+        ax2.semilogy(gen, err, color="tab:blue", label="||w - w*||")  # spans 100 .. 0.1
         ax2.set_ylabel("weight error ||w - w*||")
         ax2.legend(loc="upper right", fontsize=8)
     ax.legend(loc="upper left", fontsize=8)
