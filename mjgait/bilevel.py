@@ -31,6 +31,14 @@ default the worst successful ``e`` so far plus its magnitude plus 1) plus the fa
 distance in the box from the best success, so failures point back to where the lower
 level converges.  While nothing has succeeded, cma's f-value stop criteria are ignored.
 
+Estimate.  When the run ends, the lower level is also solved once at the mean of the
+search distribution (cma's ``xfavorite``), warm from the best solution; the result
+reports both.  For a noisy fitness the mean, which averages the selected samples, is the
+better estimate: in Problem 2 (seed 1, 120 generations) re-solving at the true weights
+from the target's own solution gives e = 2.7e-5, more than the best evaluation's
+1.9e-5 — the best is selected among values within the lower level's tolerance — and
+the best evaluation lies 0.56 from w*, the final mean 0.15.
+
 Output folder (``out_dir``):
 
 - ``checkpoint.pkl``: pickled dict (settings, the CMA-ES object, every evaluation, the
@@ -135,6 +143,8 @@ class BilevelResult:
 
     ``w``/``e`` are the best successful evaluation; ``success`` is False when no
     evaluation succeeded, and then ``w`` is the final mean of the search distribution.
+    ``mean_w`` is that final mean and ``mean_e``/``mean_success``/``mean_payload`` the
+    lower level solved there (NaN/False/None when not evaluated).
     """
 
     w: np.ndarray
@@ -150,6 +160,10 @@ class BilevelResult:
     payload: Any
     seed: int
     out_dir: Path
+    mean_w: np.ndarray | None = None
+    mean_e: float = math.nan
+    mean_success: bool = False
+    mean_payload: Any = None
 
 
 class _Randn:
@@ -450,6 +464,7 @@ def optimize(
     force: bool = False,
     callback: Callable[[GenerationInfo], None] | None = None,
     verbose: bool = True,
+    evaluate_mean: bool = True,
 ) -> BilevelResult:
     """Minimise ``evaluate(w, warm_start).e`` over ``lower <= w <= upper`` with CMA-ES.
 
@@ -552,6 +567,16 @@ def optimize(
                  verbose)
             if callback is not None:
                 callback(info)
+        mean_w = _to_w(es.result.xfavorite, lo, hi)
+        done = state.get("mean_evaluation")
+        if evaluate_mean and not (done and done[0] == state["generation"]):
+            warm = state["best_payload"] if state["best_payload"] is not None else warm_start
+            ev = _as_evaluation(runner.map(_evaluate_task, [(evaluate, mean_w, warm)])[0])
+            state["mean_evaluation"] = (state["generation"], mean_w, ev)
+            _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+            _log(out, f"final mean of the distribution: e {ev.e:.6e} ({'converged' if ev.success else 'FAILED'}) "
+                      f"at w {mean_w.tolist()}", verbose)
+    mean_ev = state.get("mean_evaluation", (None, None, None))[2] if evaluate_mean else None
 
     best = state["best"]
     result = BilevelResult(
@@ -568,11 +593,16 @@ def optimize(
         payload=state["best_payload"],
         seed=settings["seed"],
         out_dir=out,
+        mean_w=mean_w.copy(),
+        mean_e=math.nan if mean_ev is None else float(mean_ev.e),
+        mean_success=bool(mean_ev is not None and mean_ev.success),
+        mean_payload=None if mean_ev is None else mean_ev.payload,
     )
     summary = {"w": result.w.tolist(), "names": settings["names"], "e": _json_float(result.e),
                "success": result.success, "message": result.message, "generations": result.generations,
                "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
-               "seed": result.seed}
+               "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
+               "mean_success": result.mean_success}
     _atomic_write(out / "result.json", (json.dumps(summary, indent=1) + "\n").encode())
     _log(out, f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}", verbose)
     return result

@@ -96,8 +96,10 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
                                 sd_reference=args.sd_reference,
                                 scheduler=args.scheduler, resume=args.resume, force=args.force,
                                 bounds=_bounds(args), callback=logger and logger.log_generation)
-    print(f"w = {[round(v, 4) for v in summary['w']]}, ||w - w*|| = {summary['weight_error']:.4f}, "
-          f"e = {summary['e']:.4g}, {summary['evaluations']} evaluations in {summary['wall_s']:.0f} s")
+    print(f"w = {[round(v, 4) for v in summary['w']]} ({summary['estimate']}), "
+          f"||w - w*|| = {summary['weight_error']:.4f}, e = {summary['e']:.4g} "
+          f"(best evaluation: ||w - w*|| = {summary['weight_error_best_evaluation']:.4f}, "
+          f"e = {summary['e_best_evaluation']:.4g}), {summary['evaluations']} evaluations in {summary['wall_s']:.0f} s")
     return 0 if summary["success"] else 1
 
 

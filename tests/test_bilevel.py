@@ -154,6 +154,35 @@ def test_log_quadratic_three_weights_and_warm_starts(tmp_path):
     assert res.payload == best == res.w.tolist()
 
 
+class NoisyLogQuadratic:
+    """log_quadratic plus deterministic pseudo-noise of a given size (a lower level solved
+    only to a tolerance), counting its calls."""
+
+    def __init__(self, noise: float):
+        self.noise, self.calls = noise, 0
+
+    def __call__(self, w: np.ndarray, warm_start: object) -> Evaluation:
+        self.calls += 1
+        clean = log_quadratic(w, warm_start)
+        jitter = self.noise * (0.5 + 0.5 * math.sin(1e4 * float(np.sum(np.log(w)))))
+        return Evaluation(e=clean.e + jitter, success=True, iterations=3, payload=w.tolist())
+
+
+def test_final_mean_is_evaluated_once_and_reported(tmp_path):
+    fit = NoisyLogQuadratic(noise=1e-3)
+    res = optimize(fit, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path, seed=5, maxiter=60,
+                   verbose=False)
+    assert fit.calls == res.evaluations + 1  # the generations, then the mean once
+    assert res.mean_success and res.mean_payload == res.mean_w.tolist()
+    assert res.mean_e == pytest.approx(fit(res.mean_w, None).e)
+    np.testing.assert_allclose(res.mean_w, W_STAR, rtol=0.05)
+    # resuming a finished run re-reports it without solving the mean again
+    fit2 = NoisyLogQuadratic(noise=1e-3)
+    again = optimize(fit2, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path, seed=5, maxiter=60,
+                     resume=True, verbose=False)
+    assert fit2.calls == 0 and np.array_equal(again.mean_w, res.mean_w) and again.mean_e == res.mean_e
+
+
 # ---------------------------------------------------------------------- checkpoint and resume
 class Crash(Exception):
     pass

@@ -189,9 +189,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, warm_start=str(warm), names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
-    w = np.asarray(res.w)
-    summary = {"problem": "synthetic", "w": w.tolist(), "true_weights": list(true_weights),
-               "weight_error": float(np.linalg.norm(w - np.asarray(true_weights))), "e": res.e,
+    w_true = np.asarray(true_weights, float)
+    summary = {"problem": "synthetic", **_estimates(res, w_true), "true_weights": list(true_weights),
                "start_weights": list(map(float, start_weights)),
                "lower_level_start_weights": list(map(float, lower_level_start)), "generations": res.generations,
                "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
@@ -227,14 +226,15 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, warm_start=str(warm), names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
-    summary = {"problem": "experimental", "w": list(map(float, res.w)), "e": res.e, "sd_policy": sd_policy,
+    summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
                "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference)}
     # comparisons of Figure 2.4-2.6: the identified gait, a tracking solution, effort only (J2)
     from .walking import track  # noqa: PLC0415
 
     comparisons = {}
-    best = Solution.load(res.payload) if res.payload else None
+    payload = res.mean_payload if summary["estimate"] == "distribution mean" else res.payload
+    best = Solution.load(payload) if payload else None
     if best is not None:
         comparisons["bilevel"] = _compare(best, model, reference)
     tsol, tsum = track(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
@@ -249,6 +249,25 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     _history_figure(out, res, None)
     _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol})
     return summary
+
+
+def _estimates(res, w_true: np.ndarray | None) -> dict:
+    """The reported weights: the final mean of the CMA-ES distribution, solved once at the
+    end (robust to the lower level's tolerance noise, see mjgait.bilevel), or the best
+    evaluation when that solve failed; both are listed."""
+    use_mean = bool(res.mean_success) and res.mean_w is not None
+    w = np.asarray(res.mean_w if use_mean else res.w, float)
+    out = {"w": w.tolist(), "e": float(res.mean_e if use_mean else res.e),
+           "estimate": "distribution mean" if use_mean else "best evaluation",
+           "w_best_evaluation": list(map(float, res.w)), "e_best_evaluation": res.e,
+           "w_distribution_mean": None if res.mean_w is None else list(map(float, res.mean_w)),
+           "e_distribution_mean": res.mean_e, "distribution_mean_converged": bool(res.mean_success)}
+    if w_true is not None:
+        out["weight_error"] = float(np.linalg.norm(w - w_true))
+        out["weight_error_best_evaluation"] = float(np.linalg.norm(np.asarray(res.w) - w_true))
+        if res.mean_w is not None:
+            out["weight_error_distribution_mean"] = float(np.linalg.norm(np.asarray(res.mean_w) - w_true))
+    return out
 
 
 def _compare(sol: Solution, model, reference: Path) -> dict:
