@@ -147,6 +147,10 @@ seed weights: straight-ish swing knee, 20 deg, J 0.730) than the coarse solution
 (swing knee 54 deg, J 0.632)."""
 
 
+COARSE_OPTIONS = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
+"""The coarse solve only seeds the fine one, so its noisy tail is cut short."""
+
+
 def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
     """The built-in start: track the stride pattern, solve the predictive problem on the
     coarse mesh, and hand its (resampled) solution to the requested mesh."""
@@ -162,7 +166,7 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
         print(f"stage 2/3: predictive solve on the coarse mesh ({n0} intervals)", file=stream, flush=True)
         prob0 = walking_problem(model, cost, speed=job.speed, n_intervals=n0, name="predictive, coarse mesh")
         s0 = solve(prob0, guess, warm=True, nthread=job.nthread, print_every=job.print_every,
-                   options={"max_iter": job.max_iter, **job.options}, stream=stream,
+                   options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
                    meta={"stage": "coarse mesh"})
         extra["coarse_stage"] = {"success": s0.success, "iterations": s0.iterations, "wall_s": s0.wall_s,
                                  "n_intervals": n0, "cost": s0.cost}
