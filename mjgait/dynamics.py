@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import os
+import queue
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -242,7 +243,12 @@ class TransitionFDSensitivity:
     def __init__(self, dyn: IntervalDynamics):
         self.dyn = dyn
         m = dyn._model_nom
-        self._datas = [mujoco.MjData(m) for _ in range(dyn.nthread)]
+        self._datas: queue.SimpleQueue[mujoco.MjData] = queue.SimpleQueue()
+        for _ in range(dyn.nthread):
+            self._datas.put(mujoco.MjData(m))
+        # one pool for the object's life; intervals are handed out one at a time, as
+        # contact makes some of them several times dearer than others
+        self._pool = ThreadPoolExecutor(dyn.nthread) if dyn.nthread > 1 else None
 
     def linearize(self, X: np.ndarray, U: np.ndarray, T: float) -> Linearization:
         dyn = self.dyn
@@ -260,7 +266,14 @@ class TransitionFDSensitivity:
         dx_end = np.zeros((N, nx, nz))
         dsamples = np.zeros((N, S, dyn.nsig, nz))
 
-        def interval(k: int, d: mujoco.MjData) -> None:
+        def interval(k: int) -> None:
+            d = self._datas.get()
+            try:
+                _interval(k, d)
+            finally:
+                self._datas.put(d)
+
+        def _interval(k: int, d: mujoco.MjData) -> None:
             A = np.zeros((nx, nx))
             B = np.zeros((nx, nu))
             C = np.zeros((nsd, nx))
@@ -283,10 +296,11 @@ class TransitionFDSensitivity:
             x_end[k] = model.get_state(d)
             dx_end[k, :, :nx + nu] = phi
 
-        with ThreadPoolExecutor(dyn.nthread) as pool:
-            chunks = np.array_split(np.arange(N), dyn.nthread)
-            list(pool.map(lambda c: [interval(k, self._datas[c[1]]) for k in c[0]],
-                          [(chunk, i) for i, chunk in enumerate(chunks)]))
+        if self._pool is None:
+            for k in range(N):
+                interval(k)
+        else:
+            list(self._pool.map(interval, range(N)))
         # the T column: one rollout per interval with the perturbed timestep
         state, sens = dyn._run(dyn._model_pert, X, U)
         pert = dyn._samples(X, state, sens)

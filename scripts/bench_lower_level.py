@@ -44,10 +44,13 @@ def _solve_record(sol: Solution, summary: dict) -> dict:
     return rec
 
 
-def time_linearize(model, n_intervals: int, nthread: int, sensitivity: str, repeats: int = 5) -> float:
+def time_linearize(model, n_intervals: int, nthread: int, sensitivity: str, repeats: int = 5,
+                   guess=None) -> float:
+    """Best of ``repeats`` linearisations at the parametric guess or at ``guess`` (a gait
+    with feet in contact costs more: the contact solver runs in every perturbed step)."""
     prob = walking_problem(model, j11(), n_intervals=n_intervals)
     ms = MultipleShooting(prob, nthread=nthread, sensitivity=sensitivity)
-    y = ms.initial_point(parametric_guess(model, n_intervals))
+    y = ms.initial_point(parametric_guess(model, n_intervals) if guess is None else guess)
     X, U, T = ms.unpack(y)
     ms.dyn.linearize(X[:-1], U, T)
     best = np.inf
@@ -110,6 +113,13 @@ def main() -> None:
 
     # ------------------------------------------------------------ 1 vs 2 threads, whole solve
     if warm25 is not None:
+        gait = Solution.load(warm25 / "solution.npz").as_guess()
+        lin = {f"{sens}_{nthread}thread_s": time_linearize(model, 25, nthread, sens, guess=gait)
+               for nthread in (1, 2) for sens in ("rollout", "transition_fd")}
+        report["linearize_25_intervals_at_gait"] = lin
+        report["threads_ratio_transition_fd_at_gait"] = lin["transition_fd_1thread_s"] / lin["transition_fd_2thread_s"]
+        report["threads_ratio_rollout_at_gait"] = lin["rollout_1thread_s"] / lin["rollout_2thread_s"]
+        print("at the gait", {k: round(v, 4) for k, v in lin.items()}, flush=True)
         walls = {}
         for nthread in (1, 2):
             t0 = time.perf_counter()
