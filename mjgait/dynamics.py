@@ -133,6 +133,8 @@ class IntervalDynamics:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+        if self._tfd is not None:
+            self._tfd.close()
 
     def __del__(self):  # pragma: no cover - best effort
         try:
@@ -249,6 +251,12 @@ class TransitionFDSensitivity:
         # one pool for the object's life; intervals are handed out one at a time, as
         # contact makes some of them several times dearer than others
         self._pool = ThreadPoolExecutor(dyn.nthread) if dyn.nthread > 1 else None
+
+    def close(self) -> None:
+        """Stop the worker threads (linearize then runs the intervals serially)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def linearize(self, X: np.ndarray, U: np.ndarray, T: float) -> Linearization:
         dyn = self.dyn
