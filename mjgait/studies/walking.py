@@ -144,7 +144,7 @@ COARSE_INTERVALS = 15
 """Mesh of the cold start's first predictive solve.  On finer meshes the solve from the
 tracked stride pattern can settle in a worse local optimum (measured at 25 intervals, J11
 seed weights: straight-ish swing knee, 20 deg, J 0.730) than the coarse solution refined
-(swing knee 54 deg, J 0.632)."""
+(swing knee 53 deg, J 0.581 in scripts/bench_lower_level.py)."""
 
 
 COARSE_OPTIONS = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
