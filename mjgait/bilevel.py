@@ -135,6 +135,7 @@ class GenerationInfo:
     failures: int  # so far
     elapsed_s: float  # wall time so far, over all sessions of the run
     records: tuple[Record, ...]  # this generation's evaluations in ask order
+    run: int = 0  # 0 for the first CMA-ES run, r after the r-th restart
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,8 +144,9 @@ class BilevelResult:
 
     ``w``/``e`` are the best successful evaluation; ``success`` is False when no
     evaluation succeeded, and then ``w`` is the final mean of the search distribution.
-    ``mean_w`` is that final mean and ``mean_e``/``mean_success``/``mean_payload`` the
-    lower level solved there (NaN/False/None when not evaluated).
+    ``mean_w`` is that final mean (of run ``chosen_run``, the run with the lowest best e,
+    when there were restarts) and ``mean_e``/``mean_success``/``mean_payload`` the lower
+    level solved there (NaN/False/None when not evaluated).
     """
 
     w: np.ndarray
@@ -164,12 +166,14 @@ class BilevelResult:
     mean_e: float = math.nan
     mean_success: bool = False
     mean_payload: Any = None
+    runs: list[dict[str, Any]] = dataclasses.field(default_factory=list)  # one per CMA-ES run (restarts)
+    chosen_run: int = 0  # the run mean_w comes from: the one with the lowest best e
 
 
 class _Randn:
     """cma's normal sampler with its own generator, so the stream lives in the pickled state."""
 
-    def __init__(self, seed: int):
+    def __init__(self, seed: int | Sequence[int]):
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, *shape: int) -> np.ndarray:
@@ -198,7 +202,7 @@ def _float_vector(values: Sequence[float], what: str) -> np.ndarray:
 
 
 def _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx,
-              names, cma_options) -> dict[str, Any]:
+              names, cma_options, restarts=0, incpopsize=2.0, stall=(30, 0.01, 0.05)) -> dict[str, Any]:
     """Check every argument and return the settings a checkpoint must agree with."""
     lo = _float_vector(lower, "lower bounds")
     hi = _float_vector(upper, "upper bounds")
@@ -228,6 +232,20 @@ def _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun,
         raise ConfigError(f"seed must be a non-negative integer or None, got {seed!r}")
     if penalty is not None and not (_is_real(penalty) and math.isfinite(penalty)):
         raise ConfigError(f"penalty must be a finite number or None, got {penalty!r}")
+    if not (_is_int(restarts) and restarts >= 0):
+        raise ConfigError(f"restarts must be a non-negative integer, got {restarts!r}")
+    if not (_is_real(incpopsize) and math.isfinite(incpopsize) and incpopsize >= 1):
+        raise ConfigError(f"incpopsize must be a number >= 1, got {incpopsize!r}")
+    try:
+        stall_generations, stall_rtol, stall_sigma = stall
+    except (TypeError, ValueError):
+        raise ConfigError(f"stall must be (generations, rtol, sigma), got {stall!r}") from None
+    if not (_is_int(stall_generations) and stall_generations >= 1):
+        raise ConfigError(f"stall generations must be a positive integer, got {stall_generations!r}")
+    if not (_is_real(stall_rtol) and 0 <= stall_rtol < 1):
+        raise ConfigError(f"stall rtol must be in [0, 1), got {stall_rtol!r}")
+    if not (_is_real(stall_sigma) and 0 <= stall_sigma < BOX):
+        raise ConfigError(f"stall sigma must be in [0, {BOX:g}), got {stall_sigma!r}")
     for name, tol in (("tolfun", tolfun), ("tolx", tolx)):
         if not (_is_real(tol) and tol >= 0 and math.isfinite(tol)):
             raise ConfigError(f"{name} must be a finite number >= 0, got {tol!r}")
@@ -246,6 +264,8 @@ def _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun,
         "seed": None if seed is None else int(seed),
         "penalty": None if penalty is None else float(penalty),
         "tolfun": float(tolfun), "tolx": float(tolx), "names": names, "cma_options": cma_options,
+        "incpopsize": float(incpopsize),
+        "stall": (int(stall_generations), float(stall_rtol), float(stall_sigma)),
     }
 
 
@@ -259,7 +279,9 @@ def _to_w(z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.clip(w, lo, hi)
 
 
-def _new_strategy(settings: Mapping[str, Any]) -> cma.CMAEvolutionStrategy:
+def _new_strategy(settings: Mapping[str, Any], run: int = 0, popsize: int | None = None,
+                  ) -> cma.CMAEvolutionStrategy:
+    """CMA-ES from the start point; ``run`` > 0 is a restart with its own random stream."""
     import cma  # here, not at the top: workers import this module, and cma takes seconds
 
     n = len(settings["lower"])
@@ -267,15 +289,17 @@ def _new_strategy(settings: Mapping[str, Any]) -> cma.CMAEvolutionStrategy:
         **settings["cma_options"],
         "bounds": [[0.0] * n, [BOX] * n],
         "seed": math.nan,  # cma must not reseed numpy's global generator ...
-        "randn": _Randn(settings["seed"]),  # ... because it samples from its own
+        # ... because it samples from its own (the first run's stream as before restarts existed)
+        "randn": _Randn(settings["seed"] if run == 0 else [settings["seed"], run]),
         "maxiter": math.inf,  # optimize() counts generations itself (maxiter may grow on resume)
         "tolfun": settings["tolfun"],
         "tolx": settings["tolx"],
         "verbose": -9, "verb_disp": 0, "verb_log": 0,
         "signals_filename": "",  # cma would otherwise read options from a file in the cwd
     }
-    if settings["popsize"] is not None:
-        opts["popsize"] = settings["popsize"]
+    popsize = settings["popsize"] if popsize is None else popsize
+    if popsize is not None:
+        opts["popsize"] = popsize
     if n == 1 and "maxstd" not in opts:
         # cma 4.6 cannot rescale a 1-D step size into its bound-derived maxstd
         # (DiagonalDecoding.set_i raises "not yet initialized"); in 1-D no cap is needed.
@@ -432,14 +456,39 @@ def _check_resumable(saved: Mapping[str, Any], settings: dict[str, Any], path: P
 
 # ---------------------------------------------------------------------- the loop
 def _stop_message(es: cma.CMAEvolutionStrategy, generation: int, maxiter: int, any_success: bool) -> str:
-    """Why the run ends now ('' to go on).  Called exactly once per generation: es.stop()
-    has side effects (it counts flat-fitness generations), so resume must call it alike."""
+    """Why the current CMA-ES run ends now ('' to go on).  Called exactly once per
+    generation: es.stop() has side effects (it counts flat-fitness generations), so resume
+    must call it alike.  ``generation`` counts the generations of this run."""
     if generation >= maxiter:
         return f"maxiter ({maxiter} generations) reached"
     stop = dict(es.stop()) if generation > 0 else {}
     if not any_success:  # all f-values are the same penalty: keep exploring
         stop = {k: v for k, v in stop.items() if k not in _F_STOPS}
     return "; ".join(f"{k}={v}" for k, v in stop.items())
+
+
+def _stall_message(run_best_e: Sequence[float], sigma: float, stall: tuple[int, float, float]) -> str:
+    """'' unless the run is stuck: its best e improved by less than ``rtol`` (relative) over
+    the last ``generations`` generations while the step size stayed above ``sigma``.
+
+    A converged run has the first symptom too, but its step size has shrunk; a run whose
+    step size stays large while nothing improves sits in a basin it cannot leave
+    (measured in Problem 2: one seed of three, flat at e = 7.6e-3 for 60 generations with
+    sigma 0.09-0.28, while the two converged seeds had sigma < 0.01 when they went flat).
+    """
+    generations, rtol, sigma_min = stall
+    if len(run_best_e) <= generations or not math.isfinite(run_best_e[-1 - generations]):
+        return ""
+    before, now = run_best_e[-1 - generations], run_best_e[-1]
+    if now > (1.0 - rtol) * before and sigma > sigma_min:
+        return (f"stalled (best e {now:.4g} vs {before:.4g} {generations} generations ago, "
+                f"sigma {sigma:.3g} > {sigma_min:g})")
+    return ""
+
+
+def _pick_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The run whose best successful e is lowest (the first one on ties or when none succeeded)."""
+    return min(runs, key=lambda r: r["best"].e if r["best"] is not None else math.inf)
 
 
 def optimize(
@@ -456,6 +505,9 @@ def optimize(
     tolfun: float = 1e-11,
     tolx: float = 1e-11,
     penalty: float | None = None,
+    restarts: int = 0,
+    incpopsize: float = 2.0,
+    stall: tuple[int, float, float] = (30, 0.01, 0.05),
     warm_start: Any = None,
     names: Sequence[str] | None = None,
     cma_options: Mapping[str, Any] | None = None,
@@ -479,19 +531,27 @@ def optimize(
     ``sigma0`` is in units of the scaled log box ``[0, 10]`` (see the module docstring);
     ``popsize`` None is cma's default ``4 + 3 ln n``; ``seed`` None draws one, which is
     recorded.  ``tolfun``/``tolx`` are cma's termination tolerances (``tolx`` in box
-    units); further cma options go in ``cma_options``.  The run stops after ``maxiter``
-    generations or when cma's termination criteria are met.
+    units); further cma options go in ``cma_options``.  A CMA-ES run ends after
+    ``maxiter`` generations or when cma's termination criteria are met.
+
+    Restarts (IPOP-CMA-ES): up to ``restarts`` times, a run that met cma's termination
+    criteria or stalled (see ``stall = (generations, rtol, sigma)``: best e improved by
+    less than ``rtol`` over ``generations`` generations while the step size stayed above
+    ``sigma`` box units) is followed by a new run from ``w0`` and ``sigma0`` with the
+    population multiplied by ``incpopsize``; each run has ``maxiter`` generations.  The
+    result comes from the run with the lowest best e.  With ``restarts=0`` the stall test
+    has no effect.
 
     ``out_dir`` receives a checkpoint after every generation.  A folder that already
     holds one is refused unless ``resume=True`` (continue it; the other settings must
-    match, ``maxiter`` may grow; without a checkpoint a new run starts) or ``force=True``
-    (delete this module's files there and start over).  ``executor`` defaults to
-    :class:`~mjgait.executors.SerialExecutor`; a given executor is used, not closed.
-    ``callback(info)`` runs after each generation's checkpoint; an exception from it
-    stops the run and propagates, leaving a resumable checkpoint.
+    match, ``maxiter`` and ``restarts`` may change; without a checkpoint a new run
+    starts) or ``force=True`` (delete this module's files there and start over).
+    ``executor`` defaults to :class:`~mjgait.executors.SerialExecutor`; a given executor
+    is used, not closed.  ``callback(info)`` runs after each generation's checkpoint; an
+    exception from it stops the run and propagates, leaving a resumable checkpoint.
     """
     settings = _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx,
-                         names, cma_options)
+                         names, cma_options, restarts, incpopsize, stall)
     if resume and force:
         raise ConfigError("resume=True and force=True exclude each other")
     if not callable(evaluate):
@@ -519,8 +579,13 @@ def optimize(
                  "history": [], "best": None, "best_payload": None, "wall_s": 0.0}
         _log(out, f"start: {len(lo)} weights, popsize {es.popsize}, seed {settings['seed']}, "
                   f"sigma0 {settings['sigma0']:g}, maxiter {maxiter}", verbose)
+    # Per-run bookkeeping (absent from checkpoints written before restarts existed).
+    state.setdefault("run", 0)
+    state.setdefault("runs", [])  # finished runs: run, popsize, generations, reason, best, mean_w
+    state.setdefault("run_generation", state["generation"])
+    state.setdefault("run_best", state["best"])
+    state.setdefault("run_best_e", [h.best_e for h in state["history"]])
 
-    es: cma.CMAEvolutionStrategy = state["es"]
     records: list[Record] = state["records"]
     history: list[GenerationInfo] = state["history"]
     t_session = time.perf_counter()
@@ -529,7 +594,26 @@ def optimize(
     with contextlib.ExitStack() as stack:
         if executor is None:
             stack.enter_context(runner)
-        while not (stop := _stop_message(es, state["generation"], maxiter, state["best"] is not None)):
+        while True:
+            es: cma.CMAEvolutionStrategy = state["es"]
+            stop = _stop_message(es, state["run_generation"], maxiter, state["best"] is not None)
+            if not stop and state["run"] < restarts:
+                stop = _stall_message(state["run_best_e"], float(es.sigma), settings["stall"])
+            if (stop and state["run"] < restarts and state["best"] is not None
+                    and state["run_generation"] < maxiter):  # the budget of a run ends everything
+                popsize_next = max(2, round(es.popsize * settings["incpopsize"]))
+                state["runs"].append({"run": state["run"], "popsize": es.popsize,
+                                      "generations": state["run_generation"], "reason": stop,
+                                      "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)})
+                state["run"] += 1
+                state["es"] = _new_strategy(settings, state["run"], popsize_next)
+                state["run_generation"], state["run_best"], state["run_best_e"] = 0, None, []
+                _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+                _log(out, f"restart {state['run']} after generation {state['generation']}: {stop}; "
+                          f"popsize {popsize_next}", verbose)
+                continue
+            if stop:
+                break
             generation = state["generation"] + 1
             zs = es.ask()
             ws = [_to_w(z, lo, hi) for z in zs]
@@ -545,6 +629,12 @@ def optimize(
             records.extend(new)
             if cand is not None:
                 state["best"], state["best_payload"] = new[cand], evals[cand].payload
+            ok = [r for r in new if r.success]
+            if ok:
+                top = min(ok, key=lambda r: r.e)
+                if state["run_best"] is None or top.e < state["run_best"].e:
+                    state["run_best"] = top
+            state["run_best_e"].append(math.nan if state["run_best"] is None else state["run_best"].e)
             best: Record | None = state["best"]
             elapsed = prior_wall + time.perf_counter() - t_session
             info = GenerationInfo(
@@ -557,30 +647,39 @@ def optimize(
                 failures=sum(not r.success for r in records),
                 elapsed_s=elapsed,
                 records=new,
+                run=state["run"],
             )
             history.append(info)
             state["generation"], state["wall_s"] = generation, elapsed
+            state["run_generation"] += 1
             _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
             _write_tables(out, records, settings["names"])
+            run_tag = f"  run {state['run']}" if state["run"] else ""
             _log(out, f"gen {generation:4d}  best_e {info.best_e:.6e}  sigma {info.sigma:.3e}  "
-                      f"evals {info.evaluations:5d}  fails {info.failures:4d}  elapsed {elapsed:9.1f} s",
+                      f"evals {info.evaluations:5d}  fails {info.failures:4d}  elapsed {elapsed:9.1f} s{run_tag}",
                  verbose)
             if callback is not None:
                 callback(info)
-        mean_w = _to_w(es.result.xfavorite, lo, hi)
+        es = state["es"]
+        current = {"run": state["run"], "popsize": es.popsize, "generations": state["run_generation"],
+                   "reason": stop, "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)}
+        runs = [*state["runs"], current]
+        chosen = _pick_run(runs)
+        mean_w = chosen["mean_w"]
         done = state.get("mean_evaluation")
-        if evaluate_mean and not (done and done[0] == state["generation"]):
+        if evaluate_mean and not (done and done[0] == state["generation"] and np.array_equal(done[1], mean_w)):
             warm = state["best_payload"] if state["best_payload"] is not None else warm_start
             ev = _as_evaluation(runner.map(_evaluate_task, [(evaluate, mean_w, warm)])[0])
             state["mean_evaluation"] = (state["generation"], mean_w, ev)
             _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-            _log(out, f"final mean of the distribution: e {ev.e:.6e} ({'converged' if ev.success else 'FAILED'}) "
-                      f"at w {mean_w.tolist()}", verbose)
+            which = f" of run {chosen['run']}" if len(runs) > 1 else ""
+            _log(out, f"final mean of the distribution{which}: e {ev.e:.6e} "
+                      f"({'converged' if ev.success else 'FAILED'}) at w {mean_w.tolist()}", verbose)
     mean_ev = state.get("mean_evaluation", (None, None, None))[2] if evaluate_mean else None
 
     best = state["best"]
     result = BilevelResult(
-        w=(best.w if best is not None else _to_w(es.result.xfavorite, lo, hi)).copy(),
+        w=(best.w if best is not None else mean_w).copy(),
         e=math.nan if best is None else best.e,
         success=best is not None,
         message=stop if best is not None else f"no successful evaluation; {stop}",
@@ -597,12 +696,18 @@ def optimize(
         mean_e=math.nan if mean_ev is None else float(mean_ev.e),
         mean_success=bool(mean_ev is not None and mean_ev.success),
         mean_payload=None if mean_ev is None else mean_ev.payload,
+        runs=[{"run": r["run"], "popsize": int(r["popsize"]), "generations": int(r["generations"]),
+               "reason": r["reason"], "best_e": math.nan if r["best"] is None else float(r["best"].e),
+               "best_w": None if r["best"] is None else r["best"].w.tolist(), "mean_w": r["mean_w"].tolist()}
+              for r in runs],
+        chosen_run=int(chosen["run"]),
     )
     summary = {"w": result.w.tolist(), "names": settings["names"], "e": _json_float(result.e),
                "success": result.success, "message": result.message, "generations": result.generations,
                "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
                "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
-               "mean_success": result.mean_success}
+               "mean_success": result.mean_success, "chosen_run": result.chosen_run,
+               "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs]}
     _atomic_write(out / "result.json", (json.dumps(summary, indent=1) + "\n").encode())
     _log(out, f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}", verbose)
     return result

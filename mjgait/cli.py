@@ -92,7 +92,7 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
     with logger or contextlib.nullcontext():
         summary = run_synthetic(Path(args.out), true_weights=args.true_weights, start_weights=args.start_weights,
                                 seed=args.seed, maxiter=args.generations, popsize=args.popsize,
-                                n_intervals=args.intervals, substeps=args.substeps, speed=args.speed,
+                                restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps, speed=args.speed,
                                 sd_reference=args.sd_reference,
                                 scheduler=args.scheduler, resume=args.resume, force=args.force,
                                 bounds=_bounds(args), callback=logger and logger.log_generation)
@@ -109,7 +109,7 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
     logger = logger_from_args(args, None, "bilevel experimental")
     with logger or contextlib.nullcontext():
         summary = run_experimental(Path(args.out), args.reference, seed=args.seed, maxiter=args.generations,
-                                   popsize=args.popsize, n_intervals=args.intervals, substeps=args.substeps,
+                                   popsize=args.popsize, restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps,
                                    speed=args.speed,
                                    scheduler=args.scheduler, resume=args.resume, force=args.force,
                                    bounds=_bounds(args), callback=logger and logger.log_generation,
@@ -134,8 +134,11 @@ def _bounds(args: argparse.Namespace):
 def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (holds the checkpoint)")
     p.add_argument("--seed", type=int, default=1, help="CMA-ES seed")
-    p.add_argument("--generations", type=int, default=120, help="CMA-ES generations (maximum; default 120)")
+    p.add_argument("--generations", type=int, default=120,
+                   help="CMA-ES generations per run (maximum; default 120)")
     p.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default 4 + 3 ln n)")
+    p.add_argument("--restarts", type=int, default=1,
+                   help="IPOP restarts, population doubled, when a run stalls or converges early (default 1)")
     p.add_argument("--start-weights", type=_floats, default=None, help="start of the search (4 values)")
     p.add_argument("--lower", type=_floats, default=None, help="lower bounds (4 values, > 0)")
     p.add_argument("--upper", type=_floats, default=None, help="upper bounds (4 values)")

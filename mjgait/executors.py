@@ -105,8 +105,9 @@ class ProcessExecutor:
 
     Forking a process that holds MuJoCo/IPOPT state or threads is unsafe, so workers are
     started clean.  If a worker dies (segfault, OOM killer) the pool is rebuilt and the
-    tasks that were running on it are retried up to ``retries`` times; tasks that had not
-    started yet are not charged.  The pool starts lazily and is reused across batches.
+    tasks that were running on it are retried up to ``retries`` times, each retry alone
+    in the pool so that only the task that kills its worker is charged again; tasks that
+    had not started yet are not charged.  The pool starts lazily and is reused across batches.
     """
 
     def __init__(self, n_workers: int | None = None, *, start_method: str | None = None, retries: int = 1):
@@ -161,9 +162,13 @@ class ProcessExecutor:
             pool = self._get_pool()
             broken = False
             # Keep at most one task per worker in flight, so a dying pool charges only
-            # the tasks that were really running on it.
+            # the tasks that were really running on it; a task already charged runs
+            # alone, so an innocent bystander of a crash is not charged twice.
             while pending and len(running) < self.n_workers:
-                i = pending.popleft()
+                i = pending[0]
+                if running and (deaths[i] > 0 or any(deaths[j] > 0 for j in running.values())):
+                    break
+                pending.popleft()
                 try:
                     running[pool.submit(_guarded, fn, items[i])] = i
                 except BrokenProcessPool:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjgait.bilevel import BilevelResult, Evaluation, optimize
+from mjgait.bilevel import BilevelResult, Evaluation, _stall_message, optimize
 from mjgait.errors import CheckpointError, ConfigError
 from mjgait.executors import (
     DaskExecutor,
@@ -183,6 +183,54 @@ def test_final_mean_is_evaluated_once_and_reported(tmp_path):
     assert fit2.calls == 0 and np.array_equal(again.mean_w, res.mean_w) and again.mean_e == res.mean_e
 
 
+# ---------------------------------------------------------------------- restarts (IPOP)
+def test_stall_test_needs_a_flat_best_and_a_large_step_size():
+    flat = [1.0] * 5 + [0.5] * 31
+    assert "stalled" in _stall_message(flat, sigma=0.2, stall=(30, 0.01, 0.05))
+    assert _stall_message(flat, sigma=0.01, stall=(30, 0.01, 0.05)) == ""  # converged, not stuck
+    assert _stall_message(flat[:30], sigma=0.2, stall=(30, 0.01, 0.05)) == ""  # too short to tell
+    improving = [0.5 * 0.999**k for k in range(40)]  # 3 % over 30 generations
+    assert _stall_message(improving, sigma=0.2, stall=(30, 0.01, 0.05)) == ""
+    assert "stalled" in _stall_message(improving, sigma=0.2, stall=(30, 0.05, 0.05))
+    assert _stall_message([math.nan] * 40, sigma=0.2, stall=(30, 0.01, 0.05)) == ""  # no success yet
+
+
+def noise_plateau(w: np.ndarray, warm_start: object) -> Evaluation:
+    """e = 1 plus 0.1 % of deterministic pseudo-noise: nothing to find, so a run stalls."""
+    return Evaluation(e=1.0 + 1e-3 * (0.5 + 0.5 * math.sin(1e4 * float(np.sum(np.log(w))))), success=True)
+
+
+def test_restarts_double_the_population_and_report_the_best_run(tmp_path):
+    res = optimize(log_quadratic, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path / "a", seed=2, maxiter=300,
+                   popsize=6, tolfun=1e-6, restarts=2, verbose=False)
+    assert [r["popsize"] for r in res.runs] == [6, 12, 24]
+    assert all("tolfun" in r["reason"] for r in res.runs)  # each run converged before maxiter
+    assert sorted({i.run for i in res.history}) == [0, 1, 2]
+    assert res.generations == sum(r["generations"] for r in res.runs)
+    assert res.evaluations == sum(r["popsize"] * r["generations"] for r in res.runs)
+    best_e = [r["best_e"] for r in res.runs]
+    assert res.chosen_run == int(np.argmin(best_e)) and res.e == min(best_e)
+    assert res.mean_w.tolist() == res.runs[res.chosen_run]["mean_w"]
+    log = (tmp_path / "a" / "progress.log").read_text()
+    assert log.count("restart ") == 2 and "popsize 24" in log
+    # no restarts: the first run alone, bit for bit
+    single = optimize(log_quadratic, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path / "b", seed=2,
+                      maxiter=300, popsize=6, tolfun=1e-6, verbose=False)
+    assert len(single.runs) == 1 and trace(single) == trace(res)[:single.evaluations]
+
+
+def test_a_stalled_run_restarts_and_resume_reproduces_it(tmp_path):
+    kwargs = {"seed": 4, "maxiter": 45, "popsize": 4, "restarts": 1, "stall": (10, 0.01, 0.05), "verbose": False}
+    ref = optimize(noise_plateau, [0.1, 0.1], [10.0, 10.0], tmp_path / "ref", **kwargs)
+    assert "stalled" in ref.runs[0]["reason"] and ref.runs[1]["popsize"] == 8
+    assert ref.runs[1]["generations"] == 45 and "maxiter" in ref.message  # the last run uses its budget
+    crash_at = ref.runs[0]["generations"] + 3  # inside the restarted run
+    with pytest.raises(Crash):
+        optimize(noise_plateau, [0.1, 0.1], [10.0, 10.0], tmp_path / "run", callback=crash_after(crash_at), **kwargs)
+    resumed = optimize(noise_plateau, [0.1, 0.1], [10.0, 10.0], tmp_path / "run", resume=True, **kwargs)
+    assert trace(resumed) == trace(ref) and resumed.runs == ref.runs and np.array_equal(resumed.mean_w, ref.mean_w)
+
+
 # ---------------------------------------------------------------------- checkpoint and resume
 class Crash(Exception):
     pass
@@ -284,6 +332,10 @@ def test_resume_without_checkpoint_starts_a_new_run(tmp_path):
     ([1e-3], [20.0], {"sigma0": 0.0}, "sigma0"),
     ([1e-3], [20.0], {"popsize": 1}, "popsize"),
     ([1e-3], [20.0], {"maxiter": 0}, "maxiter"),
+    ([1e-3], [20.0], {"restarts": -1}, "restarts"),
+    ([1e-3], [20.0], {"incpopsize": 0.5}, "incpopsize"),
+    ([1e-3], [20.0], {"stall": (0, 0.01, 0.05)}, "stall generations"),
+    ([1e-3], [20.0], {"stall": (30, 1.5, 0.05)}, "stall rtol"),
     ([1e-3], [20.0], {"names": ["a", "b"]}, "names"),
     ([1e-3], [20.0], {"cma_options": {"bounds": [0, 1]}}, "cma_options"),
 ])

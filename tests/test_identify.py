@@ -19,7 +19,8 @@ def _result(mean_success: bool) -> BilevelResult:
                          generations=3, evaluations=24, failures=0, wall_s=1.0, history=[], records=[],
                          payload="best.npz", seed=1, out_dir=Path("."),
                          mean_w=np.array([10.1, 4.0, 30.0, 2.0]), mean_e=2e-5 if mean_success else math.nan,
-                         mean_success=mean_success, mean_payload="mean.npz" if mean_success else None)
+                         mean_success=mean_success, mean_payload="mean.npz" if mean_success else None,
+                         runs=[{"run": 0, "best_e": 3e-3}, {"run": 1, "best_e": 1e-5}], chosen_run=1)
 
 
 def test_converged_mean_is_the_estimate_and_both_are_listed():
@@ -29,6 +30,7 @@ def test_converged_mean_is_the_estimate_and_both_are_listed():
     assert out["weight_error"] == pytest.approx(0.1)
     assert out["weight_error_best_evaluation"] == pytest.approx(0.5)
     assert out["e_best_evaluation"] == 1e-5 and out["distribution_mean_converged"] is True
+    assert out["chosen_run"] == 1 and [r["run"] for r in out["runs"]] == [0, 1]  # restarts are reported
 
 
 def test_failed_mean_falls_back_to_the_best_evaluation():

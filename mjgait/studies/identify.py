@@ -55,6 +55,9 @@ from .walking import WalkingJob, predict
 TRUE_WEIGHTS = (10.2804, 4.4200, 31.4896, 2.1915)  # seed Problem 2, w*
 WEIGHT_NAMES = ("w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z")
 DEFAULT_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (200.0, 200.0, 200.0, 200.0))
+# One IPOP restart (population doubled) when a CMA-ES run stalls: in Problem 2 one seed of
+# three sat for 60 generations in a basin 4.4 from w* with e 100x the converged seeds'.
+DEFAULT_RESTARTS = 1
 
 
 @dataclass(frozen=True)
@@ -144,6 +147,7 @@ def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, spe
 def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, seed: int = 1,
                   lower_level_start=SEED_J11_WEIGHTS,
                   bounds=DEFAULT_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
+                  restarts: int = DEFAULT_RESTARTS,
                   n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
@@ -187,7 +191,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                           n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
-                       maxiter=maxiter, seed=seed, warm_start=str(warm), names=list(WEIGHT_NAMES), executor=ex,
+                       maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
+                       names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
     w_true = np.asarray(true_weights, float)
     summary = {"problem": "synthetic", **_estimates(res, w_true), "true_weights": list(true_weights),
@@ -203,6 +208,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
 
 def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGHTS, seed: int = 1,
                      bounds=DEFAULT_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
+                  restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
@@ -224,7 +230,8 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                           variant=variant)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
-                       maxiter=maxiter, seed=seed, warm_start=str(warm), names=list(WEIGHT_NAMES), executor=ex,
+                       maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
+                       names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
     summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
@@ -258,6 +265,7 @@ def _estimates(res, w_true: np.ndarray | None) -> dict:
     use_mean = bool(res.mean_success) and res.mean_w is not None
     w = np.asarray(res.mean_w if use_mean else res.w, float)
     out = {"w": w.tolist(), "e": float(res.mean_e if use_mean else res.e),
+           "runs": res.runs, "chosen_run": res.chosen_run,
            "estimate": "distribution mean" if use_mean else "best evaluation",
            "w_best_evaluation": list(map(float, res.w)), "e_best_evaluation": res.e,
            "w_distribution_mean": None if res.mean_w is None else list(map(float, res.mean_w)),
