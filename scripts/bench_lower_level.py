@@ -68,6 +68,8 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "lower_level.json")
     p.add_argument("--quick", action="store_true", help="skip the sweep and random re-solves")
     p.add_argument("--random", type=int, default=10, help="re-solves with random J11 weights")
+    p.add_argument("--gait", type=Path, default=None,
+                   help="a converged 25-interval solve folder: skip the solves per grid and time threads there")
     args = p.parse_args()
     work = args.out.parent / "lower_level_runs"
     work.mkdir(parents=True, exist_ok=True)
@@ -91,8 +93,8 @@ def main() -> None:
 
     # ------------------------------------------------------------ solves per grid
     report["intervals"] = {}
-    warm25 = None
-    for n in [int(v) for v in args.intervals.split(",")]:
+    warm25 = args.gait
+    for n in [] if args.gait else [int(v) for v in args.intervals.split(",")]:
         rec: dict = {}
         sol, summ = predict(WalkingJob(out=work / f"cold_{n}", n_intervals=n, print_every=0,
                                        reference=DATA if DATA.exists() else None))
@@ -126,10 +128,16 @@ def main() -> None:
             sol, _ = predict(WalkingJob(out=work / f"threads_{nthread}", n_intervals=25, print_every=0,
                                         guess=warm25, nthread=nthread, max_iter=40,
                                         options={"acceptable_iter": 1000}))
-            walls[nthread] = {"wall_s": time.perf_counter() - t0, "iterations": sol.iterations}
+            walls[nthread] = {"wall_s": time.perf_counter() - t0, "iterations": sol.iterations,
+                              **sol.meta.get("timing", {})}
         report["solve_40_iterations"] = walls
         report["threads_ratio_solve"] = (walls[1]["wall_s"] / walls[1]["iterations"]) / (
             walls[2]["wall_s"] / walls[2]["iterations"])
+        # Amdahl: IPOPT's own share of the 1-thread solve stays serial; even if every
+        # callback (rollouts, sensitivities, Python glue) halved, the ratio is bounded by this.
+        serial = walls[1]["ipopt_s"] / (walls[1]["ipopt_s"] + walls[1]["callbacks_s"])
+        report["solve_ipopt_serial_fraction_1thread"] = serial
+        report["threads_ratio_solve_ceiling"] = 1.0 / (serial + (1.0 - serial) / 2.0)
         write_json(args.out, report)
 
     if args.quick or warm25 is None:

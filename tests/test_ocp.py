@@ -94,6 +94,9 @@ def test_small_predictive_solve_converges(walk):
     _, sol, _ = walk
     assert sol.success, (sol.status, sol.message)
     assert sol.max_defect_scaled < 1e-4
+    t = sol.meta["timing"]  # the split the benchmark's Amdahl bound uses
+    assert 0 < t["callbacks_s"] < sol.wall_s and t["ipopt_s"] > 0
+    assert t["callbacks_s"] + t["ipopt_s"] == pytest.approx(sol.wall_s)
 
 
 def test_replay_reproduces_node_states(gait, walk):

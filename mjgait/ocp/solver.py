@@ -105,35 +105,50 @@ class _Nlp:
         self.stream = stream
         self.last_y: np.ndarray | None = None
         self._y_seen: np.ndarray | None = None
+        self.callback_s = 0.0  # wall time inside these callbacks; the rest of a solve is IPOPT's
+
+    def _timed(self, fn, *args):
+        t = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.callback_s += time.perf_counter() - t
 
     def objective(self, y):
         self._y_seen = y
-        return self.ms.objective(y)
+        return self._timed(self.ms.objective, y)
 
     def gradient(self, y):
         self._y_seen = y
-        return self.ms.gradient(y)
+        return self._timed(self.ms.gradient, y)
 
     def constraints(self, y):
         self._y_seen = y
-        return self.ms.constraints(y)
+        return self._timed(self.ms.constraints, y)
 
     def jacobianstructure(self):
         return self.ms.jacobian_structure()
 
     def jacobian(self, y):
         self._y_seen = y
-        return self.ms.jacobian(y)
+        return self._timed(self.ms.jacobian, y)
 
     def hessianstructure(self):
         return self.ms.hessian_structure()
 
     def hessian(self, y, lagrange, obj_factor):
         self._y_seen = y
-        return self.ms.hessian(y, obj_factor)
+        return self._timed(self.ms.hessian, y, obj_factor)
 
     def intermediate(self, alg_mod, iter_count, obj_value, inf_pr, inf_du, mu, d_norm,
                      regularization_size, alpha_du, alpha_pr, ls_trials):
+        t_in = time.perf_counter()
+        try:
+            return self._intermediate(iter_count, obj_value, inf_pr, inf_du, mu)
+        finally:
+            self.callback_s += time.perf_counter() - t_in
+
+    def _intermediate(self, iter_count, obj_value, inf_pr, inf_du, mu):
         wall = time.perf_counter() - self.t0
         p = self.progress
         p.iteration.append(iter_count)
@@ -180,6 +195,9 @@ def solve(problem: Problem | MultipleShooting, guess: Guess, *, options: dict | 
     else:
         y, info = nlp.solve(y0)
     wall = time.perf_counter() - t0
+    # Where the time went: model evaluations (parallel) vs IPOPT itself (serial).
+    timing = {"callbacks_s": nlp_obj.callback_s, "ipopt_s": max(wall - nlp_obj.callback_s, 0.0)}
+    meta = {**(meta or {}), "timing": timing}
     status = int(info["status"])
     message = info["status_msg"].decode() if isinstance(info["status_msg"], bytes) else str(info["status_msg"])
     sol = package(ms, y, status=status, message=message, iterations=len(progress.iteration) - 1,
