@@ -39,6 +39,12 @@ from the target's own solution gives e = 2.7e-5, more than the best evaluation's
 1.9e-5 — the best is selected among values within the lower level's tolerance — and
 the best evaluation lies 0.56 from w*, the final mean 0.15.
 
+Restarts.  With ``restarts`` > 0 a CMA-ES run that meets cma's termination criteria, or
+stalls (its best e flat while its step size stays large: stuck in a basin, not
+converged), is followed by a new run from the start point with twice the population
+(IPOP-CMA-ES, Auger & Hansen 2005); the estimate comes from the run with the lowest best
+e.  Each run has ``maxiter`` generations; reaching them ends the whole search.
+
 Output folder (``out_dir``):
 
 - ``checkpoint.pkl``: pickled dict (settings, the CMA-ES object, every evaluation, the
