@@ -660,7 +660,8 @@ def optimize(
             state["run_generation"] += 1
             _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
             _write_tables(out, records, settings["names"])
-            run_tag = f"  run {state['run']}" if state["run"] else ""
+            run_tag = (f"  run {state['run']} (its best e {state['run_best_e'][-1]:.6e})"
+                       if state["run"] else "")
             _log(out, f"gen {generation:4d}  best_e {info.best_e:.6e}  sigma {info.sigma:.3e}  "
                       f"evals {info.evaluations:5d}  fails {info.failures:4d}  elapsed {elapsed:9.1f} s{run_tag}",
                  verbose)
