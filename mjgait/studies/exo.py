@@ -67,13 +67,7 @@ def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, spe
         print("   ", {k: round(v, 3) if isinstance(v, float) else v for k, v in rows[case].items()}, file=stream,
               flush=True)
     write_json(out / "exoskeleton.json", rows)
-    lines = ["| case | converged | net metabolic rate (W) | reduction vs no device | seed | peak torque (N·m/kg) "
-             "| peak at (% cycle) |", "|---|---|---|---|---|---|---|"]
-    for case, r in rows.items():
-        lines.append(f"| {case} | {'yes' if r['success'] else 'NO'} | {r['metabolic_rate_w']:.1f} | "
-                     f"{r['reduction_pct']:.1f} % | {r.get('seed_reduction_pct', float('nan')):.0f} % | "
-                     f"{r.get('peak_torque_nm_per_kg', float('nan')):.2f} | {r.get('peak_torque_pct', float('nan')):.0f} |")
-    atomic_write_text(out / "exoskeleton.md", "\n".join(lines) + "\n")
+    atomic_write_text(out / "exoskeleton.md", results_table(rows))
     _figure(out / "exo_torque.png", profiles)
     return rows
 
@@ -113,3 +107,18 @@ def _figure(path: Path, profiles: dict) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def results_table(rows: dict) -> str:
+    """The study's Markdown table: one row per case, "—" where a case has no such value."""
+    lines = ["| case | converged | net metabolic rate (W) | reduction vs no device | seed | peak torque (N·m/kg) "
+             "| peak at (% cycle) |", "|---|---|---|---|---|---|---|"]
+
+    def cell(r: dict, key: str, fmt: str, unit: str = "") -> str:
+        return format(r[key], fmt) + unit if key in r else "—"
+
+    for case, r in rows.items():
+        lines.append(f"| {case} | {'yes' if r['success'] else 'NO'} | {r['metabolic_rate_w']:.1f} | "
+                     f"{r['reduction_pct']:.1f} % | {cell(r, 'seed_reduction_pct', '.0f', ' %')} | "
+                     f"{cell(r, 'peak_torque_nm_per_kg', '.2f')} | {cell(r, 'peak_torque_pct', '.0f')} |")
+    return "\n".join(lines) + "\n"
