@@ -132,7 +132,8 @@ def _save(fig, path: str | Path) -> Path:
 
 def bilevel_figure(history, path: str | Path, *, true_weights: Sequence[float] | None = None) -> Path:
     """Best gait error per generation (log scale) and, when the true weights are known
-    (the synthetic problem), the weight error ||w - w*|| — like the seed's Figure 2.2."""
+    (the synthetic problem), the weight error ||w - w*|| — like the seed's Figure 2.2;
+    dotted lines mark CMA-ES restarts."""
     gen = [h.generation for h in history]
     best_e = [h.best_e for h in history]
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -140,6 +141,12 @@ def bilevel_figure(history, path: str | Path, *, true_weights: Sequence[float] |
     ax.set_xlabel("generation")
     ax.set_ylabel("gait error e")
     ax.grid(alpha=0.3)
+    runs = [getattr(h, "run", 0) for h in history]
+    for i in range(1, len(runs)):
+        if runs[i] != runs[i - 1]:  # a CMA-ES restart (IPOP) began with this generation
+            ax.axvline(gen[i] - 0.5, color="0.5", lw=1, ls=":")
+            ax.annotate(f"restart {runs[i]}", (gen[i], 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(3, -12), textcoords="offset points", fontsize=8, color="0.4")
     if true_weights is not None:
         ax2 = ax.twinx()
         err = [float(np.linalg.norm(np.asarray(h.best_w) - np.asarray(true_weights))) for h in history]
