@@ -138,7 +138,7 @@ def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, spe
     """Predictive solution at the start weights (from the built-in guess): the first warm start."""
     path = out / "start"
     if not (path / "solution.npz").exists():
-        print(f"lower level at the start weights {list(np.round(w0, 4))} (built-in guess)", file=stream, flush=True)
+        print(f"lower level at the start weights {[round(float(v), 4) for v in w0]} (built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=path, speed=speed, n_intervals=n_intervals, substeps=substeps, variant=variant,
                            print_every=0), "J11", list(w0))
     return path / "solution.npz"
