@@ -492,6 +492,13 @@ def _stall_message(run_best_e: Sequence[float], sigma: float, stall: tuple[int, 
     return ""
 
 
+def _run_record(state: Mapping[str, Any], reason: str, lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
+    """What is kept of the current CMA-ES run when it ends (restart or end of the search)."""
+    es = state["es"]
+    return {"run": state["run"], "popsize": es.popsize, "generations": state["run_generation"],
+            "reason": reason, "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)}
+
+
 def _pick_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """The run whose best successful e is lowest (the first one on ties or when none succeeded)."""
     return min(runs, key=lambda r: r["best"].e if r["best"] is not None else math.inf)
@@ -608,9 +615,7 @@ def optimize(
             if (stop and state["run"] < restarts and state["best"] is not None
                     and state["run_generation"] < maxiter):  # the budget of a run ends everything
                 popsize_next = max(2, round(es.popsize * settings["incpopsize"]))
-                state["runs"].append({"run": state["run"], "popsize": es.popsize,
-                                      "generations": state["run_generation"], "reason": stop,
-                                      "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)})
+                state["runs"].append(_run_record(state, stop, lo, hi))
                 state["run"] += 1
                 state["es"] = _new_strategy(settings, state["run"], popsize_next)
                 state["run_generation"], state["run_best"], state["run_best_e"] = 0, None, []
@@ -635,11 +640,9 @@ def optimize(
             records.extend(new)
             if cand is not None:
                 state["best"], state["best_payload"] = new[cand], evals[cand].payload
-            ok = [r for r in new if r.success]
-            if ok:
-                top = min(ok, key=lambda r: r.e)
-                if state["run_best"] is None or top.e < state["run_best"].e:
-                    state["run_best"] = top
+            top = min((r for r in new if r.success), key=lambda r: r.e, default=None)
+            if top is not None and (state["run_best"] is None or top.e < state["run_best"].e):
+                state["run_best"] = top
             state["run_best_e"].append(math.nan if state["run_best"] is None else state["run_best"].e)
             best: Record | None = state["best"]
             elapsed = prior_wall + time.perf_counter() - t_session
@@ -668,9 +671,7 @@ def optimize(
             if callback is not None:
                 callback(info)
         es = state["es"]
-        current = {"run": state["run"], "popsize": es.popsize, "generations": state["run_generation"],
-                   "reason": stop, "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)}
-        runs = [*state["runs"], current]
+        runs = [*state["runs"], _run_record(state, stop, lo, hi)]
         chosen = _pick_run(runs)
         mean_w = chosen["mean_w"]
         done = state.get("mean_evaluation")
