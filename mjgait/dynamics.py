@@ -38,6 +38,8 @@ from .errors import ConfigError
 from .model import Model
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# [qpos, qvel, act]: the optimisation state, in mj_getState/mj_setState's order
+_STATE = int(mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL | mujoco.mjtState.mjSTATE_ACT)
 
 
 @dataclass
@@ -239,7 +241,7 @@ class TransitionFDSensitivity:
     Jacobians A, B (and the sensor Jacobians C, D) over each interval's substeps, on a
     thread pool (MuJoCo releases the GIL).  The T column still needs one rollout with a
     perturbed timestep per interval.  Same result layout as
-    :meth:`IntervalDynamics.linearize`; kept for benchmarking the two strategies.
+    :meth:`IntervalDynamics.linearize`; the default strategy (faster on the gait model).
     """
 
     def __init__(self, dyn: IntervalDynamics):
@@ -251,6 +253,7 @@ class TransitionFDSensitivity:
         # one pool for the object's life; intervals are handed out one at a time, as
         # contact makes some of them several times dearer than others
         self._pool = ThreadPoolExecutor(dyn.nthread) if dyn.nthread > 1 else None
+        self._scratch: tuple[np.ndarray, ...] | None = None
 
     def close(self) -> None:
         """Stop the worker threads (linearize then runs the intervals serially)."""
@@ -269,46 +272,52 @@ class TransitionFDSensitivity:
         m = dyn._model_nom
         # one-step Jacobians act on MuJoCo's tangent state [dq (nv), qvel, act]; for the
         # hinge/slide joints of these models dq == qpos, so the layouts coincide.
-        x_end = np.empty((N, nx))
-        samples = np.empty((N, S, dyn.nsig))
-        dx_end = np.zeros((N, nx, nz))
-        dsamples = np.zeros((N, S, dyn.nsig, nz))
+        # The worker threads only call MuJoCo (which releases the GIL) and store each
+        # substep's matrices; the chaining below is batched over intervals.  Python work
+        # inside the threads serialised them on the GIL: 1.25x on 2 threads with it,
+        # against 1.6-1.75x for the bare MuJoCo calls (25 intervals at a converged gait).
+        if self._scratch is None:  # reused: fresh megabytes per call cost page faults
+            self._scratch = tuple(np.empty(shape) for shape in (
+                (N, S, nx, nx), (N, S, nx, nu), (N, S, nsd, nx), (N, S, nsd, nu), (N, S + 1, nx), (N, S, nsd)))
+        A, B, C, D, states, sensors = self._scratch
+        eps = float(dyn.fd_step)
+        sig = _STATE
 
         def interval(k: int) -> None:
             d = self._datas.get()
             try:
-                _interval(k, d)
+                mujoco.mj_setState(m, d, X[k], sig)
+                d.ctrl[:] = U[k]
+                for s in range(S):
+                    mujoco.mjd_transitionFD(m, d, eps, False, A[k, s], B[k, s], C[k, s], D[k, s])
+                    mujoco.mj_getState(m, d, states[k, s], sig)
+                    mujoco.mj_step(m, d)
+                    sensors[k, s] = d.sensordata
+                mujoco.mj_getState(m, d, states[k, S], sig)
             finally:
                 self._datas.put(d)
-
-        def _interval(k: int, d: mujoco.MjData) -> None:
-            A = np.zeros((nx, nx))
-            B = np.zeros((nx, nu))
-            C = np.zeros((nsd, nx))
-            D = np.zeros((nsd, nu))
-            phi = np.zeros((nx, nx + nu))  # d state_s / d (x_k, u_k)
-            phi[:, :nx] = np.eye(nx)
-            model.set_state(d, X[k])
-            d.ctrl[:] = U[k]
-            for s in range(S):
-                mujoco.mjd_transitionFD(m, d, float(dyn.fd_step), False, A, B, C, D)
-                samples[k, s, :nx] = model.get_state(d)
-                dsamples[k, s, :nx, :nx + nu] = phi
-                dsamples[k, s, nx:, :nx + nu] = C @ phi
-                dsamples[k, s, nx:, nx:nx + nu] += D
-                nxt = A @ phi
-                nxt[:, nx:] += B
-                phi = nxt
-                mujoco.mj_step(m, d)
-                samples[k, s, nx:] = d.sensordata
-            x_end[k] = model.get_state(d)
-            dx_end[k, :, :nx + nu] = phi
 
         if self._pool is None:
             for k in range(N):
                 interval(k)
         else:
             list(self._pool.map(interval, range(N)))
+        x_end = states[:, S].copy()
+        samples = np.empty((N, S, dyn.nsig))
+        samples[:, :, :nx] = states[:, :S]
+        samples[:, :, nx:] = sensors
+        dx_end = np.zeros((N, nx, nz))
+        dsamples = np.zeros((N, S, dyn.nsig, nz))
+        phi = np.zeros((N, nx, nx + nu))  # d state_s / d (x_k, u_k), all intervals at once
+        phi[:, :, :nx] = np.eye(nx)
+        for s in range(S):
+            dsamples[:, s, :nx, :nx + nu] = phi
+            dsamples[:, s, nx:, :nx + nu] = C[:, s] @ phi
+            dsamples[:, s, nx:, nx:nx + nu] += D[:, s]
+            nxt = A[:, s] @ phi
+            nxt[:, :, nx:] += B[:, s]
+            phi = nxt
+        dx_end[:, :, :nx + nu] = phi
         # the T column: one rollout per interval with the perturbed timestep
         state, sens = dyn._run(dyn._model_pert, X, U)
         pert = dyn._samples(X, state, sens)

@@ -100,3 +100,20 @@ def test_transition_fd_strategy_agrees_with_rollouts(setup):
     assert np.median(np.abs(a.dx_end - b.dx_end)) < 1e-6 * scale
     assert np.abs(a.dx_end - b.dx_end).max() < 1e-2 * scale
     other.close()
+
+
+def test_transition_fd_threads_agree_and_results_are_not_reused(setup):
+    """The threaded tFD path equals the serial one bit for bit, and a later call (which
+    reuses internal scratch buffers) leaves an earlier result untouched."""
+    model, dyn, X, U, T = setup
+    one = IntervalDynamics(model, dyn.N, dyn.S, nthread=1, sensitivity="transition_fd")
+    two = IntervalDynamics(model, dyn.N, dyn.S, nthread=2, sensitivity="transition_fd")
+    a, b = one.linearize(X, U, T), two.linearize(X, U, T)
+    for name in ("x_end", "samples", "dx_end", "dsamples"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    kept = copy.deepcopy(b)
+    two.linearize(X + 0.01, U * 0.5, T * 1.1)
+    for name in ("x_end", "samples", "dx_end", "dsamples"):
+        np.testing.assert_array_equal(getattr(kept, name), getattr(b, name))
+    one.close()
+    two.close()
