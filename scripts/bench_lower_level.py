@@ -128,11 +128,15 @@ def main() -> None:
             sol, _ = predict(WalkingJob(out=work / f"threads_{nthread}", n_intervals=25, print_every=0,
                                         guess=warm25, nthread=nthread, max_iter=40,
                                         options={"acceptable_iter": 1000}))
-            walls[nthread] = {"wall_s": time.perf_counter() - t0, "iterations": sol.iterations,
-                              **sol.meta.get("timing", {})}
+            # the solve's own wall (IPOPT + callbacks) and the whole job's (model
+            # building, saving, figures: serial work that threads do not touch)
+            walls[nthread] = {"wall_s": sol.wall_s, "job_wall_s": time.perf_counter() - t0,
+                              "iterations": sol.iterations, **sol.meta.get("timing", {})}
         report["solve_40_iterations"] = walls
         report["threads_ratio_solve"] = (walls[1]["wall_s"] / walls[1]["iterations"]) / (
             walls[2]["wall_s"] / walls[2]["iterations"])
+        report["threads_ratio_job"] = (walls[1]["job_wall_s"] / walls[1]["iterations"]) / (
+            walls[2]["job_wall_s"] / walls[2]["iterations"])
         # Amdahl: IPOPT's own share of the 1-thread solve stays serial; even if every
         # callback (rollouts, sensitivities, Python glue) halved, the ratio is bounded by this.
         serial = walls[1]["ipopt_s"] / (walls[1]["ipopt_s"] + walls[1]["callbacks_s"])
