@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mjgait.bilevel import BilevelResult
-from mjgait.studies.identify import _estimates
+from mjgait.studies.identify import _estimates, weights_at_bounds
 
 W_TRUE = np.array([10.0, 4.0, 30.0, 2.0])
 
@@ -43,3 +43,10 @@ def test_failed_mean_falls_back_to_the_best_evaluation():
 
 def test_without_true_weights_no_weight_error():
     assert "weight_error" not in _estimates(_result(True), None)
+
+
+def test_weights_at_bounds_are_named():
+    lo, hi = (0.1, 0.1, 0.1, 0.1), (200.0, 200.0, 200.0, 200.0)
+    hits = weights_at_bounds([199.9, 81.3, 0.1005, 150.0], lo, hi)
+    assert hits == {"w1_com_bos": "upper", "w3_jerk_x": "lower"}
+    assert weights_at_bounds([10.0, 4.4, 31.5, 2.2], lo, hi) == {}

@@ -208,7 +208,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                "lower_level_start_weights": list(map(float, lower_level_start)), "generations": res.generations,
                "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
                "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
-               "n_intervals": n_intervals, "substeps": substeps}
+               "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)]}
+    _warn_bounds(summary, lower, upper, stream)
     write_json(out / "summary.json", summary)
     _history_figure(out, res, true_weights)
     return summary
@@ -243,7 +244,9 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                        resume=resume, force=force, callback=callback)
     summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
-               "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference)}
+               "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference),
+               "bounds": [list(lower), list(upper)]}
+    _warn_bounds(summary, lower, upper, stream)
     # comparisons of Figure 2.4-2.6: the identified gait, a tracking solution, effort only (J2)
     from .walking import track  # noqa: PLC0415
 
@@ -284,6 +287,28 @@ def _estimates(res, w_true: np.ndarray | None) -> dict:
         if res.mean_w is not None:
             out["weight_error_distribution_mean"] = float(np.linalg.norm(np.asarray(res.mean_w) - w_true))
     return out
+
+
+def weights_at_bounds(w, lower, upper, tol: float = 0.01) -> dict[str, str]:
+    """Weights within ``tol`` (relative) of a bound, by name: the box, not the data, may
+    have stopped them (Problem 3 reaches the default upper bound 200 in three weights)."""
+    w, lower, upper = (np.broadcast_to(np.asarray(v, float), (len(WEIGHT_NAMES),)) for v in (w, lower, upper))
+    out = {}
+    for name, wi, lo, hi in zip(WEIGHT_NAMES, w, lower, upper):
+        if wi >= hi * (1.0 - tol):
+            out[name] = "upper"
+        elif wi <= lo * (1.0 + tol):
+            out[name] = "lower"
+    return out
+
+
+def _warn_bounds(summary: dict, lower, upper, stream) -> None:
+    hits = weights_at_bounds(summary["w"], lower, upper)
+    summary["weights_at_bounds"] = hits
+    if hits:
+        names = ", ".join(f"{k} ({v})" for k, v in hits.items())
+        print(f"warning: estimate at the search bounds: {names}; widen them with --lower/--upper",
+              file=stream, flush=True)
 
 
 def _compare(sol: Solution, model, reference: Path) -> dict:
