@@ -112,18 +112,19 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
                                    popsize=args.popsize, restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps,
                                    speed=args.speed,
                                    scheduler=args.scheduler, resume=args.resume, force=args.force,
-                                   bounds=_bounds(args), callback=logger and logger.log_generation,
+                                   bounds=_bounds(args, experimental=True), callback=logger and logger.log_generation,
                                    **({"start_weights": args.start_weights} if args.start_weights else {}))
     print(f"w = {[round(v, 4) for v in summary['w']]}, e = {summary['e']:.4g}; comparisons: "
           f"{summary['comparisons']}")
     return 0 if summary["success"] else 1
 
 
-def _bounds(args: argparse.Namespace):
-    from .studies.identify import DEFAULT_BOUNDS
+def _bounds(args: argparse.Namespace, experimental: bool = False):
+    from .studies.identify import DEFAULT_BOUNDS, EXPERIMENTAL_BOUNDS
 
-    lo = args.lower if args.lower is not None else list(DEFAULT_BOUNDS[0])
-    hi = args.upper if args.upper is not None else list(DEFAULT_BOUNDS[1])
+    default = EXPERIMENTAL_BOUNDS if experimental else DEFAULT_BOUNDS
+    lo = args.lower if args.lower is not None else list(default[0])
+    hi = args.upper if args.upper is not None else list(default[1])
     if len(lo) != 4 or len(hi) != 4:
         raise ConfigError("--lower and --upper need 4 comma-separated values (one per J11 weight)")
     if any(a <= 0 or a >= b for a, b in zip(lo, hi)):
@@ -140,8 +141,8 @@ def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--restarts", type=int, default=1,
                    help="IPOP restarts, population doubled, when a run stalls or converges early (default 1)")
     p.add_argument("--start-weights", type=_floats, default=None, help="start of the search (4 values)")
-    p.add_argument("--lower", type=_floats, default=None, help="lower bounds (4 values, > 0)")
-    p.add_argument("--upper", type=_floats, default=None, help="upper bounds (4 values)")
+    p.add_argument("--lower", type=_floats, default=None, help="lower bounds (4 values, > 0; default 0.1 each)")
+    p.add_argument("--upper", type=_floats, default=None, help="upper bounds (4 values; default 200 each, 2000 for experimental)")
     p.add_argument("--intervals", type=int, default=15, help="lower-level intervals (default 15, the seed's grid)")
     p.add_argument("--substeps", type=int, default=5, help="physics steps per interval (default 5, ~7 ms)")
     p.add_argument("--speed", type=float, default=1.3)

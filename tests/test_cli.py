@@ -75,3 +75,15 @@ def test_info_prints_table_s1(capsys):
     assert main(["info", "gait2d"]) == 0
     text = capsys.readouterr().out
     assert "vas_r" in text and "8573.1" in text
+
+
+def test_bilevel_bounds_default_per_problem():
+    """Problem 3's default box is wider (its weights ran into 200); --upper overrides it."""
+    from mjgait.cli import _bounds, build_parser
+
+    p = build_parser()
+    ref = ["--reference", "x.csv", "--out", "o"]
+    assert _bounds(p.parse_args(["bilevel", "synthetic", "--out", "o"]))[1] == (200.0,) * 4
+    assert _bounds(p.parse_args(["bilevel", "experimental", *ref]), experimental=True)[1] == (2000.0,) * 4
+    args = p.parse_args(["bilevel", "experimental", *ref, "--upper", "50,50,50,50"])
+    assert _bounds(args, experimental=True)[1] == (50.0,) * 4

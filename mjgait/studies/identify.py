@@ -63,6 +63,11 @@ from .walking import WalkingJob, predict
 TRUE_WEIGHTS = (10.2804, 4.4200, 31.4896, 2.1915)  # seed Problem 2, w*
 WEIGHT_NAMES = ("w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z")
 DEFAULT_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (200.0, 200.0, 200.0, 200.0))
+# Problem 3 needs a wider box: with the upper bound 200 three weights end on it (e 3.06,
+# E 1.26 / 1.13 SD after 1600 evaluations); with 2000 the search passed e 1.28 (E 0.81 /
+# 0.78) within 17 generations.  Effort's weight is fixed at 1, so large weights mean the
+# data ask for little effort relative to stability and smoothness.
+EXPERIMENTAL_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (2000.0, 2000.0, 2000.0, 2000.0))
 # One IPOP restart (population doubled) when a CMA-ES run stalls: in Problem 2 one seed of
 # three sat for 60 generations in a basin 4.4 from w* with e 100x the converged seeds'.
 DEFAULT_RESTARTS = 1
@@ -216,7 +221,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
 
 
 def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGHTS, seed: int = 1,
-                     bounds=DEFAULT_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
+                     bounds=EXPERIMENTAL_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                      restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name, scheduler: str | None = None, resume: bool = False,
