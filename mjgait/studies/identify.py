@@ -296,7 +296,7 @@ def _estimates(res, w_true: np.ndarray | None) -> dict:
 
 def weights_at_bounds(w, lower, upper, tol: float = 0.01) -> dict[str, str]:
     """Weights within ``tol`` (relative) of a bound, by name: the box, not the data, may
-    have stopped them (Problem 3 reaches the default upper bound 200 in three weights)."""
+    have stopped them (in Problem 3 three weights ended on an upper bound of 200)."""
     w, lower, upper = (np.broadcast_to(np.asarray(v, float), (len(WEIGHT_NAMES),)) for v in (w, lower, upper))
     out = {}
     for name, wi, lo, hi in zip(WEIGHT_NAMES, w, lower, upper):
