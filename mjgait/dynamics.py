@@ -253,7 +253,11 @@ class TransitionFDSensitivity:
         # one pool for the object's life; intervals are handed out one at a time, as
         # contact makes some of them several times dearer than others
         self._pool = ThreadPoolExecutor(dyn.nthread) if dyn.nthread > 1 else None
-        self._scratch: tuple[np.ndarray, ...] | None = None
+        # per-substep matrices, states and sensors the workers write; allocated once
+        # (fresh megabytes per call cost page faults)
+        N, S, nx, nu, nsd = dyn.N, dyn.S, dyn.model.nx, dyn.model.nu, m.nsensordata
+        self._scratch = tuple(np.empty(shape) for shape in (
+            (N, S, nx, nx), (N, S, nx, nu), (N, S, nsd, nx), (N, S, nsd, nu), (N, S + 1, nx), (N, S, nsd)))
 
     def close(self) -> None:
         """Stop the worker threads (linearize then runs the intervals serially)."""
@@ -266,7 +270,6 @@ class TransitionFDSensitivity:
         X, U = dyn._check(X, U, T)
         model = dyn.model
         N, S, nx, nu, nz = dyn.N, dyn.S, model.nx, model.nu, dyn.nz
-        nsd = model.mj.nsensordata
         h = dyn.fd_step * dyn.scale
         dyn._set_timestep(T, h[-1])
         m = dyn._model_nom
@@ -276,24 +279,20 @@ class TransitionFDSensitivity:
         # substep's matrices; the chaining below is batched over intervals.  Python work
         # inside the threads serialised them on the GIL: 1.25x on 2 threads with it,
         # against 1.6-1.75x for the bare MuJoCo calls (25 intervals at a converged gait).
-        if self._scratch is None:  # reused: fresh megabytes per call cost page faults
-            self._scratch = tuple(np.empty(shape) for shape in (
-                (N, S, nx, nx), (N, S, nx, nu), (N, S, nsd, nx), (N, S, nsd, nu), (N, S + 1, nx), (N, S, nsd)))
         A, B, C, D, states, sensors = self._scratch
         eps = float(dyn.fd_step)
-        sig = _STATE
 
         def interval(k: int) -> None:
             d = self._datas.get()
             try:
-                mujoco.mj_setState(m, d, X[k], sig)
+                mujoco.mj_setState(m, d, X[k], _STATE)
                 d.ctrl[:] = U[k]
                 for s in range(S):
                     mujoco.mjd_transitionFD(m, d, eps, False, A[k, s], B[k, s], C[k, s], D[k, s])
-                    mujoco.mj_getState(m, d, states[k, s], sig)
+                    mujoco.mj_getState(m, d, states[k, s], _STATE)
                     mujoco.mj_step(m, d)
                     sensors[k, s] = d.sensordata
-                mujoco.mj_getState(m, d, states[k, S], sig)
+                mujoco.mj_getState(m, d, states[k, S], _STATE)
             finally:
                 self._datas.put(d)
 
@@ -306,8 +305,9 @@ class TransitionFDSensitivity:
         samples = np.empty((N, S, dyn.nsig))
         samples[:, :, :nx] = states[:, :S]
         samples[:, :, nx:] = sensors
-        dx_end = np.zeros((N, nx, nz))
-        dsamples = np.zeros((N, S, dyn.nsig, nz))
+        # every entry of dx_end and dsamples is written below ((x, u) columns, then T)
+        dx_end = np.empty((N, nx, nz))
+        dsamples = np.empty((N, S, dyn.nsig, nz))
         phi = np.zeros((N, nx, nx + nu))  # d state_s / d (x_k, u_k), all intervals at once
         phi[:, :, :nx] = np.eye(nx)
         for s in range(S):
