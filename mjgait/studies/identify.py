@@ -64,8 +64,8 @@ TRUE_WEIGHTS = (10.2804, 4.4200, 31.4896, 2.1915)  # seed Problem 2, w*
 WEIGHT_NAMES = ("w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z")
 DEFAULT_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (200.0, 200.0, 200.0, 200.0))
 # Problem 3 needs a wider box: with the upper bound 200 three weights end on it (e 3.06,
-# E 1.26 / 1.13 SD after 1600 evaluations); with 2000 the search passed e 1.28 (E 0.81 /
-# 0.78) within 17 generations.  Effort's weight is fixed at 1, so large weights mean the
+# E 1.26 / 1.13 SD after 1600 evaluations); with 2000, e 1.21 (E 0.78 / 0.74) after 46
+# generations, no weight on a bound.  Effort's weight is fixed at 1, so large weights mean the
 # data ask for little effort relative to stability and smoothness.
 EXPERIMENTAL_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (2000.0, 2000.0, 2000.0, 2000.0))
 # One IPOP restart (population doubled) when a CMA-ES run stalls: in Problem 2 one seed of
@@ -297,9 +297,8 @@ def _estimates(res, w_true: np.ndarray | None) -> dict:
 def weights_at_bounds(w, lower, upper, tol: float = 0.01) -> dict[str, str]:
     """Weights within ``tol`` (relative) of a bound, by name: the box, not the data, may
     have stopped them (in Problem 3 three weights ended on an upper bound of 200)."""
-    w, lower, upper = (np.broadcast_to(np.asarray(v, float), (len(WEIGHT_NAMES),)) for v in (w, lower, upper))
     out = {}
-    for name, wi, lo, hi in zip(WEIGHT_NAMES, w, lower, upper):
+    for name, wi, lo, hi in zip(WEIGHT_NAMES, w, lower, upper, strict=True):
         if wi >= hi * (1.0 - tol):
             out[name] = "upper"
         elif wi <= lo * (1.0 + tol):
