@@ -43,7 +43,10 @@ Restarts.  With ``restarts`` > 0 a CMA-ES run that meets cma's termination crite
 stalls (its best e flat while its step size stays large: stuck in a basin, not
 converged), is followed by a new run from the start point with twice the population
 (IPOP-CMA-ES, Auger & Hansen 2005); the estimate comes from the run with the lowest best
-e.  Each run has ``maxiter`` generations; reaching them ends the whole search.
+e.  Each run has ``maxiter`` generations; reaching them ends the whole search.  A new run
+is independent of the old one in its warm starts too: they come from its own best
+solution, or the given ``warm_start`` until it has one — a lower level carried over from
+a run stuck far from the optimum would keep the new run on that run's branch of gaits.
 
 Output folder (``out_dir``):
 
@@ -496,7 +499,8 @@ def _run_record(state: Mapping[str, Any], reason: str, lo: np.ndarray, hi: np.nd
     """What is kept of the current CMA-ES run when it ends (restart or end of the search)."""
     es = state["es"]
     return {"run": state["run"], "popsize": es.popsize, "generations": state["run_generation"],
-            "reason": reason, "best": state["run_best"], "mean_w": _to_w(es.result.xfavorite, lo, hi)}
+            "reason": reason, "best": state["run_best"], "payload": state["run_best_payload"],
+            "mean_w": _to_w(es.result.xfavorite, lo, hi)}
 
 
 def _pick_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -536,8 +540,8 @@ def optimize(
     ``evaluate`` must be picklable (a module-level function or an instance of a
     module-level class) when the executor uses other processes.  Every call of one
     generation gets the same ``warm_start``: the payload of the best successful
-    evaluation so far, or the given ``warm_start`` while there is none or its payload
-    is None.  A failed evaluation (``success=False``, non-finite ``e``, an exception, a
+    evaluation so far in the current CMA-ES run, or the given ``warm_start`` while there
+    is none or its payload is None.  A failed evaluation (``success=False``, non-finite ``e``, an exception, a
     dead worker) is logged and ranked with ``penalty`` (by default worse than every
     success so far) plus its distance in the box from the best success.
 
@@ -598,6 +602,7 @@ def optimize(
     state.setdefault("run_generation", state["generation"])
     state.setdefault("run_best", state["best"])
     state.setdefault("run_best_e", [h.best_e for h in state["history"]])
+    state.setdefault("run_best_payload", state["best_payload"])
 
     records: list[Record] = state["records"]
     history: list[GenerationInfo] = state["history"]
@@ -619,6 +624,7 @@ def optimize(
                 state["run"] += 1
                 state["es"] = _new_strategy(settings, state["run"], popsize_next)
                 state["run_generation"], state["run_best"], state["run_best_e"] = 0, None, []
+                state["run_best_payload"] = None  # an independent run: lower levels start afresh
                 _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
                 _log(out, f"restart {state['run']} after generation {state['generation']}: {stop}; "
                           f"popsize {popsize_next}", verbose)
@@ -628,7 +634,7 @@ def optimize(
             generation = state["generation"] + 1
             zs = es.ask()
             ws = [_to_w(z, lo, hi) for z in zs]
-            warm = state["best_payload"] if state["best_payload"] is not None else warm_start
+            warm = state["run_best_payload"] if state["run_best_payload"] is not None else warm_start
             results = runner.map(_evaluate_task, [(evaluate, w, warm) for w in ws])
             evals = [_as_evaluation(r) for r in results]
 
@@ -642,7 +648,7 @@ def optimize(
                 state["best"], state["best_payload"] = new[cand], evals[cand].payload
             top = min((r for r in new if r.success), key=lambda r: r.e, default=None)
             if top is not None and (state["run_best"] is None or top.e < state["run_best"].e):
-                state["run_best"] = top
+                state["run_best"], state["run_best_payload"] = top, evals[top.index].payload
             state["run_best_e"].append(math.nan if state["run_best"] is None else state["run_best"].e)
             best: Record | None = state["best"]
             elapsed = prior_wall + time.perf_counter() - t_session
@@ -676,7 +682,9 @@ def optimize(
         mean_w = chosen["mean_w"]
         done = state.get("mean_evaluation")
         if evaluate_mean and not (done and done[0] == state["generation"] and np.array_equal(done[1], mean_w)):
-            warm = state["best_payload"] if state["best_payload"] is not None else warm_start
+            # from the chosen run's own best solution (the global best's, for runs recorded before runs kept it)
+            warm = chosen.get("payload", state["best_payload"])
+            warm = warm if warm is not None else warm_start
             ev = _as_evaluation(runner.map(_evaluate_task, [(evaluate, mean_w, warm)])[0])
             state["mean_evaluation"] = (state["generation"], mean_w, ev)
             _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import pickle
 import signal
 import socket
 import subprocess
@@ -217,6 +218,25 @@ def test_restarts_double_the_population_and_report_the_best_run(tmp_path):
     single = optimize(log_quadratic, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path / "b", seed=2,
                       maxiter=300, popsize=6, tolfun=1e-6, verbose=False)
     assert len(single.runs) == 1 and trace(single) == trace(res)[:single.evaluations]
+
+
+def test_a_restarted_run_warm_starts_from_its_own_best_not_the_earlier_runs(tmp_path):
+    res = optimize(log_quadratic, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path, seed=2, maxiter=300,
+                   popsize=6, tolfun=1e-6, restarts=1, warm_start="initial", verbose=False)
+    assert len(res.runs) == 2
+    for run in (0, 1):
+        best, best_e = "initial", math.inf  # each run starts from the given warm start
+        for info in (i for i in res.history if i.run == run):
+            assert {r.message for r in info.records} == {f"warm={best!r}"}
+            for r in info.records:
+                if r.e < best_e:
+                    best, best_e = r.w.tolist(), r.e
+    # the final mean is solved from the chosen run's own best
+    chosen_best = min((r for h in res.history if h.run == res.chosen_run for r in h.records), key=lambda r: r.e)
+    assert chosen_best.e == res.runs[res.chosen_run]["best_e"]
+    with open(tmp_path / "checkpoint.pkl", "rb") as fh:
+        mean_ev = pickle.load(fh)["mean_evaluation"][2]
+    assert mean_ev.message == f"warm={chosen_best.w.tolist()!r}"
 
 
 def test_a_stalled_run_restarts_and_resume_reproduces_it(tmp_path):
