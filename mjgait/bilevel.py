@@ -55,7 +55,9 @@ Output folder (``out_dir``):
   replaced atomically after every generation.
 - ``evaluations.csv`` and ``evaluations.jsonl``: every evaluation so far, one per line.
 - ``progress.log``: one line per generation (also printed when ``verbose``).
-- ``result.json``: summary of a finished run.
+- ``result.json``: summary of a finished run, with the package versions it started under
+  (``environment``; ``environment_resumed`` when a resume ran under others, which the
+  log warns about: bit-for-bit continuation needs the same versions).
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ import numpy as np
 
 from .errors import CheckpointError, ConfigError
 from .executors import Executor, ProcessExecutor, SerialExecutor, TaskFailure
+from .io import environment
 
 if TYPE_CHECKING:
     import cma
@@ -588,12 +591,18 @@ def optimize(
         _write_tables(out, state["records"], settings["names"])
         _log(out, f"resumed after generation {state['generation']} "
                   f"({len(state['records'])} evaluations, seed {settings['seed']})", verbose)
+        before, now = state.get("environment"), environment()
+        if before is not None and before != now:
+            changed = ", ".join(f"{k} {before.get(k)} -> {v}" for k, v in now.items() if before.get(k) != v)
+            _log(out, f"warning: resumed under other versions ({changed}); the continuation need not "
+                      "repeat an uninterrupted run bit for bit", verbose)
     else:
         if settings["seed"] is None:
             settings["seed"] = secrets.randbelow(2**31)
         es = _new_strategy(settings)
         state = {"format": _FORMAT, "settings": settings, "es": es, "generation": 0, "records": [],
-                 "history": [], "best": None, "best_payload": None, "wall_s": 0.0}
+                 "history": [], "best": None, "best_payload": None, "wall_s": 0.0,
+                 "environment": environment()}
         _log(out, f"start: {len(lo)} weights, popsize {es.popsize}, seed {settings['seed']}, "
                   f"sigma0 {settings['sigma0']:g}, maxiter {maxiter}", verbose)
     # Per-run bookkeeping (absent from checkpoints written before restarts existed).
@@ -723,7 +732,10 @@ def optimize(
                "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
                "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
                "mean_success": result.mean_success, "chosen_run": result.chosen_run,
-               "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs]}
+               "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs],
+               "environment": state.get("environment", environment())}
+    if summary["environment"] != environment():
+        summary["environment_resumed"] = environment()
     _atomic_write(out / "result.json", (json.dumps(summary, indent=1) + "\n").encode())
     _log(out, f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}", verbose)
     return result

@@ -9,8 +9,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
 import tempfile
 from collections.abc import Mapping
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,21 @@ def jsonable(obj):
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
+
+
+# What decides a result's last digits: a solve repeats bit for bit only with the same versions.
+_PACKAGES = ("mjgait", "mujoco", "numpy", "scipy", "cma", "cyipopt-wheels")
+
+
+def environment() -> dict[str, str]:
+    """Python and package versions, recorded beside results (not installed: 'absent')."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

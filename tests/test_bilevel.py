@@ -7,6 +7,7 @@ multiple-shooting lower level); upper level min (x(1) − 0.28197)², answer w* 
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import pickle
@@ -30,6 +31,7 @@ from mjgait.executors import (
     TaskFailure,
     make_executor,
 )
+from mjgait.io import environment
 
 TESTS = Path(__file__).resolve().parent
 TARGET_X1 = 0.28197
@@ -261,6 +263,21 @@ def crash_after(generation: int):
         if info.generation == generation:
             raise Crash
     return callback
+
+
+def test_resume_under_other_package_versions_warns_and_records_both(tmp_path):
+    with pytest.raises(Crash):
+        toy_run(tmp_path, popsize=6, callback=crash_after(2))
+    with open(tmp_path / "checkpoint.pkl", "rb") as fh:
+        state = pickle.load(fh)
+    assert state["environment"]["mujoco"] == environment()["mujoco"]
+    state["environment"] = {**state["environment"], "mujoco": "0.0.1"}
+    (tmp_path / "checkpoint.pkl").write_bytes(pickle.dumps(state))
+    toy_run(tmp_path, popsize=6, resume=True)
+    log = (tmp_path / "progress.log").read_text()
+    assert f"warning: resumed under other versions (mujoco 0.0.1 -> {environment()['mujoco']})" in log
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["environment"]["mujoco"] == "0.0.1" and result["environment_resumed"] == environment()
 
 
 def test_resume_after_crash_reproduces_the_uninterrupted_run(tmp_path):

@@ -6,6 +6,8 @@ from __future__ import annotations
 import io
 import json
 
+import mujoco
+
 from mjgait.ocp import Solution
 from mjgait.studies import walking as job_mod
 
@@ -25,6 +27,7 @@ def test_cold_start_goes_through_the_coarse_mesh(tmp_path, monkeypatch):
     assert summary["success"] is False and sol.success is False
     saved = json.loads((out / "summary.json").read_text())
     assert saved["guess"].endswith("refined") and saved["success"] is False
+    assert saved["environment"]["mujoco"] == mujoco.__version__  # what the result ran under
     assert Solution.load(out / "solution.npz").U.shape[0] == 6
 
 

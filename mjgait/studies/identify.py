@@ -52,7 +52,7 @@ from ..bilevel import Evaluation, optimize
 from ..costs import SEED_J11_WEIGHTS, j11
 from ..errors import CheckpointError, ConfigError
 from ..executors import make_executor
-from ..io import write_json
+from ..io import environment, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..reference import GaitCycle, read_gait_csv
@@ -215,6 +215,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
                "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)]}
     _warn_bounds(summary, lower, upper, stream)
+    summary["environment"] = environment()
     write_json(out / "summary.json", summary)
     _history_figure(out, res, true_weights)
     return summary
@@ -268,6 +269,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                          "J2")
     comparisons["effort_j2"] = {k: jsum.get(k) for k in ("success", "e", "E_kinematics_sd", "E_grf_sd")}
     summary["comparisons"] = comparisons
+    summary["environment"] = environment()
     write_json(out / "summary.json", summary)
     _history_figure(out, res, None)
     _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol})

@@ -18,7 +18,7 @@ import numpy as np
 from .. import metrics
 from ..costs import Effort, Track, WeightedCost, make_cost
 from ..errors import ConfigError
-from ..io import prepare_output_dir, write_json, write_sto
+from ..io import environment, prepare_output_dir, write_json, write_sto
 from ..model import Model, load_gait
 from ..ocp import Guess, Solution, solve
 from ..reference import GaitCycle, read_gait_csv, write_gait_csv
@@ -136,6 +136,7 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     convergence_figure(sol.history, out / "convergence.png")
     activation_figure({"simulation": cycle}, out / "activations.png", muscles=MUSCLE_GROUPS,
                       emg_on=emg_on_off(reference) if reference is not None and reference.emg else None)
+    summary["environment"] = environment()
     write_json(out / "summary.json", summary)
     return summary
 
