@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import json
 import math
 from pathlib import Path
 
@@ -9,7 +11,9 @@ import numpy as np
 import pytest
 
 from mjgait.bilevel import BilevelResult
-from mjgait.studies.identify import _estimates, weights_at_bounds
+from mjgait.errors import ConfigError
+from mjgait.studies import identify
+from mjgait.studies.identify import _estimates, pick_target, weights_at_bounds
 
 W_TRUE = np.array([10.0, 4.0, 30.0, 2.0])
 
@@ -50,3 +54,36 @@ def test_weights_at_bounds_are_named():
     hits = weights_at_bounds([199.9, 81.3, 0.1005, 150.0], lo, hi)
     assert hits == {"w1_com_bos": "upper", "w3_jerk_x": "lower"}
     assert weights_at_bounds([10.0, 4.4, 31.5, 2.2], lo, hi) == {}
+
+
+def test_target_is_the_converged_candidate_of_lowest_j():
+    cands = [{"start": "fixed start", "success": True, "J": 0.5008, "message": ""},
+             {"start": "built-in guess", "success": True, "J": 0.4449, "message": ""},
+             {"start": "other", "success": False, "J": 0.1, "message": "max_iter"}]
+    assert pick_target(cands)["start"] == "built-in guess"  # a lower J that did not converge does not count
+    with pytest.raises(ConfigError, match="did not converge from any start"):
+        pick_target([{**c, "success": False} for c in cands])
+
+
+def test_make_target_copies_the_chosen_solve_and_records_the_choice(tmp_path, monkeypatch):
+    costs = {"fixed_start": 0.50, "built-in_guess": 0.44}
+
+    class FakeSolution:
+        success, iterations, message = True, 7, "Optimal Solution Found."
+
+        def __init__(self, cost):
+            self.cost = cost
+
+    def fake_predict(job, cost, weights):
+        job.out.mkdir(parents=True)
+        (job.out / "solution.npz").write_text(job.out.name)  # marks which solve it came from
+        return FakeSolution(costs[job.out.name]), {}
+
+    monkeypatch.setattr(identify, "predict", fake_predict)
+    (tmp_path / "target").mkdir()  # left by an interrupted attempt
+    job = identify.WalkingJob(out=tmp_path / "target", n_intervals=6, print_every=0)
+    identify._make_target(tmp_path / "target", [1.0, 2.0, 3.0, 4.0], tmp_path / "start", job, io.StringIO())
+    assert (tmp_path / "target" / "solution.npz").read_text() == "built-in_guess"
+    choice = json.loads((tmp_path / "target" / identify.TARGET_CHOICE).read_text())
+    assert choice["chosen"] == "built-in guess" and choice["J"] == 0.44
+    assert [c["J"] for c in choice["candidates"]] == [0.50, 0.44]

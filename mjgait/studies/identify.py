@@ -39,7 +39,11 @@ this (e(w*) 1.1-1.3e-4).  Weight errors of ~0.5 are at this resolution.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
+import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -167,8 +171,9 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   callback=None) -> dict:
     """Problem 2: generate the target gait with w*, recover w from a start far from it.
 
-    Every lower level (and the target) starts from the J11 gait at ``lower_level_start``
-    (default the seed's Problem 3 weights), so the target is the same for every seed;
+    Every lower level starts from the J11 gait at ``lower_level_start`` (default the seed's
+    Problem 3 weights); the target is the lower-J one of the J11 gaits at w* solved from that
+    start and from the built-in guess (see ``_make_target``), the same for every seed;
     the CMA-ES start ``start_weights`` is drawn per seed, at least x/÷3 from w* in every
     weight, unless given.
     """
@@ -191,13 +196,10 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     warm = _initial_solution(out, lower_level_start, n_intervals, substeps, speed, variant, stream)
     target_dir = out / "target"
     if not (target_dir / "solution.npz").exists():
-        # the target is produced exactly as every evaluation is: from the same start
         print(f"target gait with w* = {list(true_weights)}", file=stream, flush=True)
-        sol, _ = predict(WalkingJob(out=target_dir, speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                    variant=variant, print_every=0, guess=Path(warm).parent, nthread=1, max_iter=500),
-                         "J11", list(true_weights))
-        if not sol.success:
-            raise ConfigError(f"the target gait did not converge ({sol.message}); cannot identify weights")
+        _make_target(target_dir, true_weights, Path(warm).parent,
+                     WalkingJob(out=target_dir, speed=speed, n_intervals=n_intervals, substeps=substeps,
+                                variant=variant, print_every=0, nthread=1, max_iter=500), stream)
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
                           start=str(warm), sd_policy=sd_policy,
                           sd_reference=None if sd_reference is None else str(sd_reference),
@@ -214,11 +216,52 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
                "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
                "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)]}
+    if (target_dir / TARGET_CHOICE).exists():
+        summary["target"] = json.loads((target_dir / TARGET_CHOICE).read_text())
     _warn_bounds(summary, lower, upper, stream)
     summary["environment"] = environment()
     write_json(out / "summary.json", summary)
     _history_figure(out, res, true_weights)
     return summary
+
+
+TARGET_CHOICE = "target_choice.json"
+
+
+def pick_target(candidates: list[dict]) -> dict:
+    """The converged candidate of lowest J (the first on ties); ConfigError if none converged."""
+    ok = [c for c in candidates if c["success"]]
+    if not ok:
+        detail = "; ".join(f"{c['start']}: {c['message']}" for c in candidates)
+        raise ConfigError(f"the target gait did not converge from any start ({detail}); cannot identify weights")
+    return min(ok, key=lambda c: c["J"])
+
+
+def _make_target(target_dir: Path, true_weights, start_dir: Path, job: WalkingJob, stream) -> None:
+    """The synthetic target: the lowest-J J11 gait at w* among two starts, the evaluations'
+    fixed start and the built-in guess.
+
+    Why not just the fixed start: walking at w* has several local optima, and a target that is
+    not the lowest-J one found there is not what the identification's lower levels, which
+    continue from gait to gait, converge to at w* — measured (15 intervals): from the fixed start
+    J 0.5008, from the built-in guess 0.4449, and from the best gait of a Problem 2 run, at w*,
+    0.4838 with e 0.37; that run ended 13.6 from w*.
+    """
+    candidates = []
+    for name, guess in (("fixed start", start_dir), ("built-in guess", None)):
+        folder = target_dir.parent / "target_candidates" / name.replace(" ", "_")
+        sol, _ = predict(dataclasses.replace(job, out=folder, guess=guess), "J11", list(true_weights))
+        candidates.append({"start": name, "success": bool(sol.success), "J": float(sol.cost),
+                           "iterations": int(sol.iterations), "message": sol.message[:80], "folder": str(folder)})
+        print(f"  target from the {name}: J {sol.cost:.6f} ({'converged' if sol.success else 'NOT converged'})",
+              file=stream, flush=True)
+    chosen = pick_target(candidates)
+    tmp = target_dir.with_name(target_dir.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(chosen["folder"], tmp)
+    write_json(tmp / TARGET_CHOICE, {"chosen": chosen["start"], "J": chosen["J"], "candidates": candidates})
+    shutil.rmtree(target_dir, ignore_errors=True)  # an interrupted earlier attempt, without a solution
+    os.replace(tmp, target_dir)
 
 
 def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGHTS, seed: int = 1,
