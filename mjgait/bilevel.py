@@ -544,9 +544,9 @@ def optimize(
     module-level class) when the executor uses other processes.  Every call of one
     generation gets the same ``warm_start``: the payload of the best successful
     evaluation so far in the current CMA-ES run, or the given ``warm_start`` while there
-    is none or its payload is None.  A failed evaluation (``success=False``, non-finite ``e``, an exception, a
-    dead worker) is logged and ranked with ``penalty`` (by default worse than every
-    success so far) plus its distance in the box from the best success.
+    is none or its payload is None.  A failed evaluation (``success=False``, non-finite
+    ``e``, an exception, a dead worker) is logged and ranked with ``penalty`` (by default
+    worse than every success so far) plus its distance in the box from the best success.
 
     ``sigma0`` is in units of the scaled log box ``[0, 10]`` (see the module docstring);
     ``popsize`` None is cma's default ``4 + 3 ln n``; ``seed`` None draws one, which is

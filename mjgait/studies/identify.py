@@ -28,13 +28,21 @@ So by default every evaluation warm-starts (primal and dual) from the best solut
 far, as the upper level passes it; a failed warm solve is retried from the fixed start
 (the J11 optimum at the start weights).  ``warm_from_best=False`` gives the fixed start.
 
-What this costs in precision (measured on Problem 2, seed 3, after 2488 evaluations):
+What this costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
+the earlier package versions of the next paragraph):
 near the end of a run the warm solves stop after 0-2 IPOPT iterations, so e is flat
 over the final distribution (its mean and the best point, 0.9 apart, score e 6.4e-5
 alike); and from that run's best gait the lower level at w* itself reaches a lower J
 than the target's own (0.400768 vs 0.401165) with a different gait (e 1.5e-4), so on
 that branch w* is not the minimiser of e.  Tighter lower-level tolerances do not change
 this (e(w*) 1.1-1.3e-4).  Weight errors of ~0.5 are at this resolution.
+
+Which optima the lower levels reach also depends on the package versions: the same code
+gives the seed-weight start gait J 0.6875 with MuJoCo 4.1.0 and 0.6523 with 4.0.1, and
+the fixed-start target at w* 0.5008 and 0.4448; the runs quoted above (an earlier,
+unrecorded set of versions) had a target of J 0.4012.  Under MuJoCo 4.1.0 the old target
+was not the lowest-J gait at w* and seed 3 ended 13.6 from w*.  Summaries therefore
+record the versions (``environment``).
 """
 
 from __future__ import annotations
