@@ -586,14 +586,15 @@ def optimize(
     lo, hi = np.array(settings["lower"]), np.array(settings["upper"])
 
     state = _open_folder(out, resume, force)
+    versions = environment()  # this session's; a checkpoint keeps those it started under
     if state is not None:
         _check_resumable(state["settings"], settings, out / CHECKPOINT)
         _write_tables(out, state["records"], settings["names"])
         _log(out, f"resumed after generation {state['generation']} "
                   f"({len(state['records'])} evaluations, seed {settings['seed']})", verbose)
-        before, now = state.get("environment"), environment()
-        if before is not None and before != now:
-            changed = ", ".join(f"{k} {before.get(k)} -> {v}" for k, v in now.items() if before.get(k) != v)
+        before = state.get("environment")
+        if before is not None and before != versions:
+            changed = ", ".join(f"{k} {before.get(k)} -> {v}" for k, v in versions.items() if before.get(k) != v)
             _log(out, f"warning: resumed under other versions ({changed}); the continuation need not "
                       "repeat an uninterrupted run bit for bit", verbose)
     else:
@@ -602,7 +603,7 @@ def optimize(
         es = _new_strategy(settings)
         state = {"format": _FORMAT, "settings": settings, "es": es, "generation": 0, "records": [],
                  "history": [], "best": None, "best_payload": None, "wall_s": 0.0,
-                 "environment": environment()}
+                 "environment": versions}
         _log(out, f"start: {len(lo)} weights, popsize {es.popsize}, seed {settings['seed']}, "
                   f"sigma0 {settings['sigma0']:g}, maxiter {maxiter}", verbose)
     # Per-run bookkeeping (absent from checkpoints written before restarts existed).
@@ -733,9 +734,9 @@ def optimize(
                "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
                "mean_success": result.mean_success, "chosen_run": result.chosen_run,
                "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs],
-               "environment": state.get("environment", environment())}
-    if summary["environment"] != environment():
-        summary["environment_resumed"] = environment()
+               "environment": state.get("environment", versions)}
+    if summary["environment"] != versions:
+        summary["environment_resumed"] = versions
     _atomic_write(out / "result.json", (json.dumps(summary, indent=1) + "\n").encode())
     _log(out, f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}", verbose)
     return result
