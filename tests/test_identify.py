@@ -87,3 +87,36 @@ def test_make_target_copies_the_chosen_solve_and_records_the_choice(tmp_path, mo
     choice = json.loads((tmp_path / "target" / identify.TARGET_CHOICE).read_text())
     assert choice["chosen"] == "built-in guess" and choice["J"] == 0.44
     assert [c["J"] for c in choice["candidates"]] == [0.50, 0.44]
+
+
+class _Solve:
+    """A stand-in lower level: each start gives a fixed (J, converged) result."""
+
+    def __init__(self, results: dict[str, tuple[float, bool]]):
+        self.results, self.calls = results, []
+
+    def __call__(self, path: str):
+        self.calls.append(path)
+        cost, success = self.results[path]
+        return type("Sol", (), {"cost": cost, "success": success, "iterations": 10, "start": path})()
+
+
+def test_lowest_j_solve_keeps_the_converged_solve_of_lowest_cost():
+    solve = _Solve({"best": (0.52, True), "target": (0.47, True), "fixed": (0.40, True)})
+    sol, iterations = identify.lowest_j_solve(solve, ["best", "target"], "fixed")
+    assert sol.start == "target" and iterations == 20
+    assert solve.calls == ["best", "target"]  # the fallback is not solved while a start converged
+    solve = _Solve({"best": (0.52, True), "target": (0.30, False), "fixed": (0.40, True)})
+    assert identify.lowest_j_solve(solve, ["best", "target"], "fixed")[0].start == "best"  # unconverged J ignored
+
+
+def test_lowest_j_solve_falls_back_only_when_no_start_converged():
+    solve = _Solve({"best": (0.52, False), "target": (0.47, False), "fixed": (0.60, True)})
+    sol, iterations = identify.lowest_j_solve(solve, ["best", "target"], "fixed")
+    assert sol.start == "fixed" and iterations == 30
+    solve = _Solve({"best": (0.52, False), "fixed": (0.60, False)})
+    sol, _ = identify.lowest_j_solve(solve, ["best", "best"], "fixed")  # a repeated start is solved once
+    assert sol.start == "fixed" and not sol.success and solve.calls == ["best", "fixed"]
+    assert identify.lowest_j_solve(_Solve({"fixed": (0.6, True)}), [], "fixed")[0].start == "fixed"
+    with pytest.raises(ConfigError, match="at least one start"):
+        identify.lowest_j_solve(solve, [], None)

@@ -54,6 +54,7 @@ import os
 import shutil
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,20 +86,56 @@ EXPERIMENTAL_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (2000.0, 2000.0, 2000.0, 2000.0))
 DEFAULT_RESTARTS = 1
 
 
+def lowest_j_solve(solve_from: Callable[[str], Solution], starts: Sequence[str],
+                   fallback: str | None = None) -> tuple[Solution, int]:
+    """Solve from every start and keep the converged solution of lowest J (the first on
+    ties); only when none converged, solve from ``fallback``.  Returns the solution kept
+    (the last solve when nothing converged) and the IPOPT iterations of all solves.
+
+    Why several starts: walking has many local optima at the same weights, and the
+    lower level of a bilevel problem is the *minimum* of J; the lowest J found from a few
+    good starts is a better stand-in for it than one continuation (measured in
+    ``GaitFitness``).
+    """
+    starts = list(dict.fromkeys(starts))
+    if not starts:
+        if fallback is None:
+            raise ConfigError("the lower level needs at least one start")
+        starts, fallback = [fallback], None
+    sols = [solve_from(path) for path in starts]
+    if fallback is not None and fallback not in starts and not any(s.success for s in sols):
+        sols.append(solve_from(fallback))
+    iterations = sum(int(s.iterations) for s in sols)
+    ok = [s for s in sols if s.success]
+    return (min(ok, key=lambda s: s.cost) if ok else sols[-1]), iterations
+
+
 @dataclass(frozen=True)
 class GaitFitness:
     """One lower-level evaluation (picklable: it is shipped to worker processes).
 
     Solves predictive J11 walking for weights w from the upper level's ``warm_start``
-    (the best solution so far; ``warm_from_best=False``: always from ``start``), retrying
-    from ``start`` if that fails; saves the solution under ``store`` and returns e against
-    the target stride.
+    (the best solution so far; ``warm_from_best=False``: not used) and, every time, from
+    ``reference_start`` when given (the gait that best matches the target: the target
+    itself in Problem 2, the tracking solution in Problem 3); keeps the converged solve of
+    lowest J (``lowest_j_solve``), retrying from ``start`` only if none converged; saves
+    the solution under ``store`` and returns e against the target stride.
+
+    Why the second start (Problem 2, MuJoCo 4.1.0, seed 1's run without it, which ended
+    25.5 from w*): at the best w of its generations 15, 30, 60 and 124 the solve from the
+    target reached a lower J than the run's own continuation (0.423 / 0.495 / 0.485 / 0.467
+    against 0.480 / 0.565 / 0.560 / 0.525), and a much smaller e (0.05 / 0.10 / 0.08 / 0.04
+    against 0.67 / 0.59 / 0.59 / 0.41): the continuation had been following poor local
+    optima.  Started from the target, e is smooth around w* (2e-5 at w*, 2e-4, 2e-3, 4e-2
+    at log-normal perturbations of 5, 20, 50 %).  It costs one more solve per evaluation
+    (10-35 IPOPT iterations near w*, up to ~160 far from it).
     """
 
     target: str  # solution.npz of a simulated target, or a gait-cycle CSV
     store: str
-    start: str | None = None  # the fixed start (and the fallback)
+    start: str | None = None  # the fixed start (the fallback)
     warm_from_best: bool = True
+    reference_start: str | None = None  # solution.npz solved from in every evaluation
     sd_policy: str = metrics.GROUP_SD.name
     sd_reference: str | None = None  # CSV whose SDs normalise the errors (Problem 2)
     n_intervals: int = 15
@@ -117,21 +154,18 @@ class GaitFitness:
     def __call__(self, w: np.ndarray, warm_start) -> Evaluation:
         t0 = time.perf_counter()
         model = load_gait(edits=GAIT_VARIANTS[self.variant])
-        starts = [warm_start] if (self.warm_from_best and warm_start) else []
-        if self.start and self.start not in starts:
-            starts.append(self.start)
         prob = walking_problem(model, j11(list(w)), speed=self.speed, n_intervals=self.n_intervals,
                                substeps=self.substeps)
-        iterations = 0
-        for path in starts:
+
+        def solve_from(path: str) -> Solution:
             start = Solution.load(Path(path))
             guess = start.as_guess(with_multipliers=start.n_intervals == self.n_intervals)
-            sol = solve(prob, guess.resampled(self.n_intervals), warm=True, nthread=self.nthread, print_every=0,
-                        options={"max_iter": self.max_iter},
-                        meta={"weights": [float(v) for v in w], "started_from": str(path)})
-            iterations += sol.iterations
-            if sol.success:
-                break
+            return solve(prob, guess.resampled(self.n_intervals), warm=True, nthread=self.nthread, print_every=0,
+                         options={"max_iter": self.max_iter},
+                         meta={"weights": [float(v) for v in w], "started_from": str(path)})
+
+        starts = [p for p in (warm_start if self.warm_from_best else None, self.reference_start) if p]
+        sol, iterations = lowest_j_solve(solve_from, starts, self.start)
         key = hashlib.blake2b(np.asarray(w, float).tobytes(), digest_size=8).hexdigest()
         store = Path(self.store)
         store.mkdir(parents=True, exist_ok=True)
@@ -175,6 +209,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   restarts: int = DEFAULT_RESTARTS,
                   n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
+                  reference_start: bool = True,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
                   callback=None) -> dict:
     """Problem 2: generate the target gait with w*, recover w from a start far from it.
@@ -183,7 +218,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     Problem 3 weights); the target is the lower-J one of the J11 gaits at w* solved from that
     start and from the built-in guess (see ``_make_target``), the same for every seed;
     the CMA-ES start ``start_weights`` is drawn per seed, at least x/÷3 from w* in every
-    weight, unless given.
+    weight, unless given.  With ``reference_start`` every lower level is also solved from the
+    target gait and the lower-J solve kept (see ``GaitFitness``).
     """
     stream = stream or sys.stdout
     out = Path(out)
@@ -210,6 +246,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                                 variant=variant, print_every=0, nthread=1, max_iter=500), stream)
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
                           start=str(warm), sd_policy=sd_policy,
+                          reference_start=str(target_dir / "solution.npz") if reference_start else None,
                           sd_reference=None if sd_reference is None else str(sd_reference),
                           n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
     with make_executor(scheduler) as ex:
@@ -223,7 +260,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                "lower_level_start_weights": list(map(float, lower_level_start)), "generations": res.generations,
                "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
                "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
-               "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)]}
+               "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)],
+               "lower_level_starts": _starts_label(reference_start, "target gait")}
     if (target_dir / TARGET_CHOICE).exists():
         summary["target"] = json.loads((target_dir / TARGET_CHOICE).read_text())
     _warn_bounds(summary, lower, upper, stream)
@@ -276,9 +314,14 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                      bounds=EXPERIMENTAL_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                      restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
-                     variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name, scheduler: str | None = None, resume: bool = False,
+                     variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
+                     reference_start: bool = True, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
-    """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2."""
+    """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2.
+
+    The tracking solution is solved first; with ``reference_start`` every lower level is
+    also solved from it and the lower-J solve kept (see ``GaitFitness``).
+    """
     stream = stream or sys.stdout
     out = Path(out)
     reference = Path(reference)
@@ -291,29 +334,29 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     read_gait_csv(reference, body_weight_n=model.weight)  # fails early on a bad file
     _prepare(out, resume, force)
     warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
+    tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
+                                      variant=variant, reference=reference, print_every=0), stream)
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"), start=str(warm),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
-                          variant=variant)
+                          variant=variant,
+                          reference_start=str(out / "tracking" / "solution.npz") if reference_start else None)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
                        names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
     summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
+               "lower_level_starts": _starts_label(reference_start, "tracking solution"),
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
                "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference),
                "bounds": [list(lower), list(upper)]}
     _warn_bounds(summary, lower, upper, stream)
     # comparisons of Figure 2.4-2.6: the identified gait, a tracking solution, effort only (J2)
-    from .walking import track  # noqa: PLC0415
-
     comparisons = {}
     payload = res.mean_payload if summary["estimate"] == "distribution mean" else res.payload
     best = Solution.load(payload) if payload else None
     if best is not None:
         comparisons["bilevel"] = _compare(best, model, reference)
-    tsol, tsum = track(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                  variant=variant, reference=reference, print_every=0))
     comparisons["tracking"] = {k: tsum.get(k) for k in ("success", "e", "E_kinematics_sd", "E_grf_sd")}
     jsol, jsum = predict(WalkingJob(out=out / "effort_j2", speed=speed, n_intervals=n_intervals, substeps=substeps,
                                     variant=variant, reference=reference, print_every=0, guess=Path(warm).parent),
@@ -325,6 +368,23 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     _history_figure(out, res, None)
     _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol})
     return summary
+
+
+def _starts_label(reference_start: bool, reference: str) -> str:
+    first = "the best solution so far"
+    return f"{first} and the {reference} (lower J kept)" if reference_start else first
+
+
+def _tracking(job: WalkingJob, stream) -> tuple[Solution, dict]:
+    """The tracking solution of Problem 3, solved once: a resumed run reuses it, so its
+    evaluations keep the same second start."""
+    from .walking import track  # noqa: PLC0415
+
+    path = job.out / "solution.npz"
+    if path.exists() and (job.out / "summary.json").exists():
+        return Solution.load(path), json.loads((job.out / "summary.json").read_text())
+    print("tracking solution (second lower-level start and comparison)", file=stream, flush=True)
+    return track(job)
 
 
 def _estimates(res, w_true: np.ndarray | None) -> dict:
