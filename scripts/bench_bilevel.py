@@ -4,8 +4,10 @@ Lower levels use the bilevel default grid (15 intervals of 5 steps).  The same b
 weight vectors (drawn like a CMA-ES generation around the seed's
 Problem 3 weights) is evaluated serially (1 worker), by a local process pool of 2 workers
 and through a Dask LocalCluster of 2 workers; each lower level runs single-threaded.
-Also compares IPOPT iterations of the lower level warm-started (from the fixed start
-solution, primal and dual) and cold (from the built-in guess).  JSON out.
+Each evaluation is the studies' default: solved warm (primal and dual) from the fixed start
+solution, as in a first generation, and from the target gait, the lower J kept.  Also
+compares IPOPT iterations of that two-start lower level, of one warm start only
+(``--no-reference-start``) and of a cold solve (from the built-in guess).  JSON out.
 
     python scripts/bench_bilevel.py [--batch 8] [--out bench/bilevel.json]
 """
@@ -13,6 +15,7 @@ solution, primal and dual) and cold (from the built-in guess).  JSON out.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -31,11 +34,11 @@ ROOT = Path(__file__).resolve().parents[1]
 class _Eval:
     """Picklable (w) -> Evaluation adapter for Executor.map."""
 
-    def __init__(self, fitness: GaitFitness):
-        self.fitness = fitness
+    def __init__(self, fitness: GaitFitness, warm: str):
+        self.fitness, self.warm = fitness, warm
 
     def __call__(self, w):
-        return self.fitness(np.asarray(w), None)
+        return self.fitness(np.asarray(w), self.warm)
 
 
 def main() -> None:
@@ -57,8 +60,9 @@ def main() -> None:
     rng = np.random.default_rng(0)
     batch = [list(np.asarray(SEED_J11_WEIGHTS) * np.exp(rng.normal(0, 0.3, 4))) for _ in range(args.batch)]
     fitness = GaitFitness(target=str(target / "solution.npz"), store=str(work / "evals"),
-                          start=str(start / "solution.npz"))
-    fn = _Eval(fitness)
+                          start=str(start / "solution.npz"), reference_start=str(target / "solution.npz"))
+    one_start = dataclasses.replace(fitness, reference_start=None)
+    fn = _Eval(fitness, str(start / "solution.npz"))
 
     def run(label: str, executor) -> None:
         t0 = time.perf_counter()
@@ -84,10 +88,13 @@ def main() -> None:
     # warm vs cold lower levels for the first three weight vectors
     rows = []
     for i, w in enumerate(batch[:3]):
-        warm = fitness(np.asarray(w), None)
+        warm = fn(w)
+        single = one_start(np.asarray(w), fn.warm)
         cold, summ = predict(WalkingJob(out=work / f"cold_{i}", print_every=0, nthread=1, n_intervals=15,
                                         substeps=5), "J11", w)
         rows.append({"weights": w, "warm_iterations": warm.iterations, "warm_wall_s": warm.wall_s,
+                     "warm_one_start_iterations": single.iterations, "warm_one_start_wall_s": single.wall_s,
+                     "warm_one_start_success": single.success,
                      "cold_iterations": cold.iterations + summ["guess_stage"]["iterations"],
                      "cold_wall_s": summ["wall_total_s"], "cold_success": cold.success,
                      "warm_success": warm.success})

@@ -120,3 +120,19 @@ def test_lowest_j_solve_falls_back_only_when_no_start_converged():
     assert identify.lowest_j_solve(_Solve({"fixed": (0.6, True)}), [], "fixed")[0].start == "fixed"
     with pytest.raises(ConfigError, match="at least one start"):
         identify.lowest_j_solve(solve, [], None)
+
+
+def test_a_resumed_run_must_use_the_same_lower_level(tmp_path):
+    fitness = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz")
+    identify._record_lower_level(tmp_path, fitness, resume=False)
+    (tmp_path / "checkpoint.pkl").write_bytes(b"")
+    moved = identify.GaitFitness(target="/elsewhere/t.npz", store="/elsewhere/s", start="/elsewhere/a.npz",
+                                 reference_start="/elsewhere/t.npz")
+    identify._record_lower_level(tmp_path, moved, resume=True)  # same settings, other paths: fine
+    other = identify.GaitFitness(target="t.npz", store="s", start="a.npz", n_intervals=25)
+    with pytest.raises(identify.CheckpointError, match="n_intervals: 15 then, 25 now.*reference_start: True then"):
+        identify._record_lower_level(tmp_path, other, resume=True)
+    saved = json.loads((tmp_path / identify.LOWER_LEVEL).read_text())
+    assert saved["n_intervals"] == 15 and saved["reference_start"] is True  # not overwritten by the refusal
+    identify._record_lower_level(tmp_path, other, resume=False)  # --force: the new settings are recorded
+    assert json.loads((tmp_path / identify.LOWER_LEVEL).read_text())["n_intervals"] == 25

@@ -24,9 +24,14 @@ intervals, the target made from the seed-weight gait):
   (e = 6e-5, 4e-4, 2e-3, 8e-3, 2.5e-2 at 2, 5, 10, 25, 50 % of the way to that point)
   and solves take 10-35 iterations.
 
-So by default every evaluation warm-starts (primal and dual) from the best solution so
-far, as the upper level passes it; a failed warm solve is retried from the fixed start
-(the J11 optimum at the start weights).  ``warm_from_best=False`` gives the fixed start.
+So every evaluation warm-starts (primal and dual) from the best solution so far, as the
+upper level passes it.  But a continuation can follow poor local optima for a whole run
+(measured under MuJoCo 4.1.0, see ``GaitFitness``), so by default each evaluation is also
+solved from the gait that best matches the target (Problem 2: the target; Problem 3: the
+tracking solution) and the solve of lower J is kept (``lowest_j_solve``); if neither
+converged, it is retried from the fixed start (the J11 optimum at the start weights).
+``reference_start=False`` (CLI ``--no-reference-start``) drops the second start,
+``warm_from_best=False`` the first.
 
 What this costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
 the earlier package versions of the next paragraph):
@@ -192,6 +197,32 @@ def _prepare(out: Path, resume: bool, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
+LOWER_LEVEL = "lower_level.json"
+# the settings that decide what an evaluation computes (paths left out: --out may be given
+# relative to another folder on resume)
+_LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "speed", "variant", "max_iter")
+
+
+def _lower_level_settings(fitness: GaitFitness) -> dict:
+    return {**{k: getattr(fitness, k) for k in _LOWER_LEVEL_KEYS},
+            "reference_start": fitness.reference_start is not None, "sd_reference": fitness.sd_reference is not None}
+
+
+def _record_lower_level(out: Path, fitness: GaitFitness, resume: bool) -> None:
+    """Write the lower level's settings beside the checkpoint; a resumed run must use the
+    same ones (its evaluations would otherwise mix two lower levels)."""
+    path = out / LOWER_LEVEL
+    settings = _lower_level_settings(fitness)
+    if resume and path.exists() and (out / "checkpoint.pkl").exists():
+        saved = json.loads(path.read_text())
+        differ = sorted(k for k in settings.keys() | saved.keys() if saved.get(k) != settings.get(k))
+        if differ:
+            detail = ", ".join(f"{k}: {saved.get(k)!r} then, {settings.get(k)!r} now" for k in differ)
+            raise CheckpointError(f"{out} was run with another lower level ({detail}); resume with the same "
+                                  "options, or start over with --force")
+    write_json(path, settings)
+
+
 def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, speed: float, variant: str,
                       stream) -> Path:
     """Predictive solution at the start weights (from the built-in guess): the first warm start."""
@@ -237,18 +268,19 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     metrics.sd_policy(sd_policy)
     _check_weights(lower_level_start, lower, upper, "lower-level start weights")
     _prepare(out, resume, force)
-    warm = _initial_solution(out, lower_level_start, n_intervals, substeps, speed, variant, stream)
     target_dir = out / "target"
+    fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
+                          start=str(out / "start" / "solution.npz"), sd_policy=sd_policy,
+                          reference_start=str(target_dir / "solution.npz") if reference_start else None,
+                          sd_reference=None if sd_reference is None else str(sd_reference),
+                          n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
+    _record_lower_level(out, fitness, resume)
+    warm = _initial_solution(out, lower_level_start, n_intervals, substeps, speed, variant, stream)
     if not (target_dir / "solution.npz").exists():
         print(f"target gait with w* = {list(true_weights)}", file=stream, flush=True)
         _make_target(target_dir, true_weights, Path(warm).parent,
                      WalkingJob(out=target_dir, speed=speed, n_intervals=n_intervals, substeps=substeps,
                                 variant=variant, print_every=0, nthread=1, max_iter=500), stream)
-    fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
-                          start=str(warm), sd_policy=sd_policy,
-                          reference_start=str(target_dir / "solution.npz") if reference_start else None,
-                          sd_reference=None if sd_reference is None else str(sd_reference),
-                          n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
@@ -333,13 +365,15 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     model = load_gait(edits=GAIT_VARIANTS[variant])
     read_gait_csv(reference, body_weight_n=model.weight)  # fails early on a bad file
     _prepare(out, resume, force)
-    warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
-    tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                      variant=variant, reference=reference, print_every=0), stream)
-    fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"), start=str(warm),
+    fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
+                          start=str(out / "start" / "solution.npz"),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
                           variant=variant,
                           reference_start=str(out / "tracking" / "solution.npz") if reference_start else None)
+    _record_lower_level(out, fitness, resume)
+    warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
+    tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
+                                      variant=variant, reference=reference, print_every=0), stream)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
