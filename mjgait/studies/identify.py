@@ -89,6 +89,11 @@ EXPERIMENTAL_BOUNDS = ((0.1, 0.1, 0.1, 0.1), (2000.0, 2000.0, 2000.0, 2000.0))
 # One IPOP restart (population doubled) when a CMA-ES run stalls: in Problem 2 one seed of
 # three sat for 60 generations in a basin 4.4 from w* with e 100x the converged seeds'.
 DEFAULT_RESTARTS = 1
+# Where each lower level starts: "best" the best solution so far (a continuation), "reference"
+# the gait that best matches the target (Problem 2: the target; Problem 3: the tracking
+# solution), "both" both, the lower J kept.  Every start falls back to the fixed start.
+LOWER_LEVEL_STARTS = ("both", "best", "reference")
+DEFAULT_STARTS = "both"
 
 
 def lowest_j_solve(solve_from: Callable[[str], Solution], starts: Sequence[str],
@@ -240,7 +245,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   restarts: int = DEFAULT_RESTARTS,
                   n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
-                  reference_start: bool = True,
+                  starts: str = DEFAULT_STARTS,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
                   callback=None) -> dict:
     """Problem 2: generate the target gait with w*, recover w from a start far from it.
@@ -249,8 +254,8 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     Problem 3 weights); the target is the lower-J one of the J11 gaits at w* solved from that
     start and from the built-in guess (see ``_make_target``), the same for every seed;
     the CMA-ES start ``start_weights`` is drawn per seed, at least x/÷3 from w* in every
-    weight, unless given.  With ``reference_start`` every lower level is also solved from the
-    target gait and the lower-J solve kept (see ``GaitFitness``).
+    weight, unless given.  ``starts`` says where each lower level starts (``LOWER_LEVEL_STARTS``;
+    the reference is the target gait).
     """
     stream = stream or sys.stdout
     out = Path(out)
@@ -271,7 +276,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     target_dir = out / "target"
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
                           start=str(out / "start" / "solution.npz"), sd_policy=sd_policy,
-                          reference_start=str(target_dir / "solution.npz") if reference_start else None,
+                          **_start_fields(starts, target_dir / "solution.npz"),
                           sd_reference=None if sd_reference is None else str(sd_reference),
                           n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
     _record_lower_level(out, fitness, resume)
@@ -293,7 +298,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
                "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
                "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)],
-               "lower_level_starts": _starts_label(reference_start, "target gait")}
+               "lower_level_starts": starts}
     if (target_dir / TARGET_CHOICE).exists():
         summary["target"] = json.loads((target_dir / TARGET_CHOICE).read_text())
     _warn_bounds(summary, lower, upper, stream)
@@ -347,12 +352,12 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                      restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
-                     reference_start: bool = True, scheduler: str | None = None, resume: bool = False,
+                     starts: str = DEFAULT_STARTS, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
     """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2.
 
-    The tracking solution is solved first; with ``reference_start`` every lower level is
-    also solved from it and the lower-J solve kept (see ``GaitFitness``).
+    The tracking solution is solved first: it is the reference start of ``starts``
+    (``LOWER_LEVEL_STARTS``).
     """
     stream = stream or sys.stdout
     out = Path(out)
@@ -368,8 +373,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
                           start=str(out / "start" / "solution.npz"),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
-                          variant=variant,
-                          reference_start=str(out / "tracking" / "solution.npz") if reference_start else None)
+                          variant=variant, **_start_fields(starts, out / "tracking" / "solution.npz"))
     _record_lower_level(out, fitness, resume)
     warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
     tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
@@ -380,7 +384,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                        names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
     summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
-               "lower_level_starts": _starts_label(reference_start, "tracking solution"),
+               "lower_level_starts": starts,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
                "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference),
                "bounds": [list(lower), list(upper)]}
@@ -404,9 +408,12 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     return summary
 
 
-def _starts_label(reference_start: bool, reference: str) -> str:
-    first = "the best solution so far"
-    return f"{first} and the {reference} (lower J kept)" if reference_start else first
+def _start_fields(starts: str, reference: Path) -> dict:
+    """GaitFitness fields for a ``LOWER_LEVEL_STARTS`` name."""
+    if starts not in LOWER_LEVEL_STARTS:
+        raise ConfigError(f"unknown lower-level starts {starts!r}; choose from {', '.join(LOWER_LEVEL_STARTS)}")
+    return {"warm_from_best": starts in ("both", "best"),
+            "reference_start": str(reference) if starts in ("both", "reference") else None}
 
 
 def _tracking(job: WalkingJob, stream) -> tuple[Solution, dict]:
