@@ -93,7 +93,7 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
         summary = run_synthetic(Path(args.out), true_weights=args.true_weights, start_weights=args.start_weights,
                                 seed=args.seed, maxiter=args.generations, popsize=args.popsize,
                                 restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps, speed=args.speed,
-                                sd_reference=args.sd_reference, starts=args.starts,
+                                sd_reference=args.sd_reference, **({"starts": args.starts} if args.starts else {}),
                                 scheduler=args.scheduler, resume=args.resume, force=args.force,
                                 bounds=_bounds(args), callback=logger and logger.log_generation)
     print(f"w = {[round(v, 4) for v in summary['w']]} ({summary['estimate']}), "
@@ -110,7 +110,7 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
     with logger or contextlib.nullcontext():
         summary = run_experimental(Path(args.out), args.reference, seed=args.seed, maxiter=args.generations,
                                    popsize=args.popsize, restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps,
-                                   speed=args.speed, starts=args.starts,
+                                   speed=args.speed, **({"starts": args.starts} if args.starts else {}),
                                    scheduler=args.scheduler, resume=args.resume, force=args.force,
                                    bounds=_bounds(args, experimental=True), callback=logger and logger.log_generation,
                                    **({"start_weights": args.start_weights} if args.start_weights else {}))
@@ -146,9 +146,10 @@ def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--intervals", type=int, default=15, help="lower-level intervals (default 15, the seed's grid)")
     p.add_argument("--substeps", type=int, default=5, help="physics steps per interval (default 5, ~7 ms)")
     p.add_argument("--speed", type=float, default=1.3)
-    p.add_argument("--starts", default="both", choices=("both", "best", "reference"),
+    p.add_argument("--starts", default=None, choices=("both", "best", "reference"),
                    help="where each lower level starts: the best solution so far, the reference gait (synthetic: "
-                        "the target; experimental: the tracking solution), or both, the lower J kept (default both)")
+                        "the target; experimental: the tracking solution), or both, the lower J kept "
+                        "(default: reference for synthetic, best for experimental)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address (tcp://host:port); default: local processes, one per core")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")

@@ -4,10 +4,10 @@ Lower levels use the bilevel default grid (15 intervals of 5 steps).  The same b
 weight vectors (drawn like a CMA-ES generation around the seed's
 Problem 3 weights) is evaluated serially (1 worker), by a local process pool of 2 workers
 and through a Dask LocalCluster of 2 workers; each lower level runs single-threaded.
-Each evaluation is the studies' default: solved warm (primal and dual) from the fixed start
-solution, as in a first generation, and from the target gait, the lower J kept.  Also
-compares IPOPT iterations of that two-start lower level, of one warm start only
-(``--no-reference-start``) and of a cold solve (from the built-in guess).  JSON out.
+Each evaluation is Problem 2's default (``--starts reference``): solved warm (primal and
+dual) from the target gait.  Also compares IPOPT iterations of that lower level, of one
+warm start from the fixed start solution as in a first generation (``--starts best``), of
+both (``--starts both``) and of a cold solve (from the built-in guess).  JSON out.
 
     python scripts/bench_bilevel.py [--batch 8] [--out bench/bilevel.json]
 """
@@ -60,8 +60,10 @@ def main() -> None:
     rng = np.random.default_rng(0)
     batch = [list(np.asarray(SEED_J11_WEIGHTS) * np.exp(rng.normal(0, 0.3, 4))) for _ in range(args.batch)]
     fitness = GaitFitness(target=str(target / "solution.npz"), store=str(work / "evals"),
-                          start=str(start / "solution.npz"), reference_start=str(target / "solution.npz"))
-    one_start = dataclasses.replace(fitness, reference_start=None)
+                          start=str(start / "solution.npz"), warm_from_best=False,
+                          reference_start=str(target / "solution.npz"))
+    from_best = dataclasses.replace(fitness, warm_from_best=True, reference_start=None)
+    from_both = dataclasses.replace(fitness, warm_from_best=True)
     fn = _Eval(fitness, str(start / "solution.npz"))
 
     def run(label: str, executor) -> None:
@@ -89,12 +91,14 @@ def main() -> None:
     rows = []
     for i, w in enumerate(batch[:3]):
         warm = fn(w)
-        single = one_start(np.asarray(w), fn.warm)
+        best = from_best(np.asarray(w), fn.warm)
+        both = from_both(np.asarray(w), fn.warm)
         cold, summ = predict(WalkingJob(out=work / f"cold_{i}", print_every=0, nthread=1, n_intervals=15,
                                         substeps=5), "J11", w)
         rows.append({"weights": w, "warm_iterations": warm.iterations, "warm_wall_s": warm.wall_s,
-                     "warm_one_start_iterations": single.iterations, "warm_one_start_wall_s": single.wall_s,
-                     "warm_one_start_success": single.success,
+                     "warm_from_best_iterations": best.iterations, "warm_from_best_wall_s": best.wall_s,
+                     "warm_from_best_success": best.success, "warm_from_both_iterations": both.iterations,
+                     "warm_from_both_wall_s": both.wall_s, "warm_from_both_success": both.success,
                      "cold_iterations": cold.iterations + summ["guess_stage"]["iterations"],
                      "cold_wall_s": summ["wall_total_s"], "cold_success": cold.success,
                      "warm_success": warm.success})

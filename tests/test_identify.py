@@ -136,3 +136,12 @@ def test_a_resumed_run_must_use_the_same_lower_level(tmp_path):
     assert saved["n_intervals"] == 15 and saved["reference_start"] is True  # not overwritten by the refusal
     identify._record_lower_level(tmp_path, other, resume=False)  # --force: the new settings are recorded
     assert json.loads((tmp_path / identify.LOWER_LEVEL).read_text())["n_intervals"] == 25
+
+
+def test_lower_level_starts_map_to_the_fitness_fields():
+    ref = Path("out/target/solution.npz")
+    assert identify._start_fields("both", ref) == {"warm_from_best": True, "reference_start": str(ref)}
+    assert identify._start_fields("best", ref) == {"warm_from_best": True, "reference_start": None}
+    assert identify._start_fields("reference", ref) == {"warm_from_best": False, "reference_start": str(ref)}
+    with pytest.raises(ConfigError, match="unknown lower-level starts 'target'"):
+        identify._start_fields("target", ref)

@@ -24,16 +24,17 @@ intervals, the target made from the seed-weight gait):
   (e = 6e-5, 4e-4, 2e-3, 8e-3, 2.5e-2 at 2, 5, 10, 25, 50 % of the way to that point)
   and solves take 10-35 iterations.
 
-So every evaluation warm-starts (primal and dual) from the best solution so far, as the
-upper level passes it.  But a continuation can follow poor local optima for a whole run
-(measured under MuJoCo 4.1.0, see ``GaitFitness``), so by default each evaluation is also
-solved from the gait that best matches the target (Problem 2: the target; Problem 3: the
-tracking solution) and the solve of lower J is kept (``lowest_j_solve``); if neither
-converged, it is retried from the fixed start (the J11 optimum at the start weights).
-``reference_start=False`` (CLI ``--no-reference-start``) drops the second start,
-``warm_from_best=False`` the first.
+That was under earlier package versions.  Under MuJoCo 4.1.0 a continuation followed poor
+local optima for whole runs (see ``GaitFitness``), so where each lower level starts is now a
+choice, ``starts`` (CLI ``--starts``): ``best`` the best solution so far (primal and dual,
+as the upper level passes it), ``reference`` the gait that best matches the target
+(Problem 2: the target itself; Problem 3: the tracking solution), ``both`` both, the lower
+J kept (``lowest_j_solve``); a start that fails is retried from the fixed start (the J11
+optimum at the start weights).  ``reference`` makes e(w) a deterministic function of w
+again, now one that is smooth around w* (a solve from the target at w* returns it); it is
+Problem 2's default.  Problem 3 keeps ``best``, with which its numbers were measured.
 
-What this costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
+What the continuation costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
 the earlier package versions of the next paragraph):
 near the end of a run the warm solves stop after 0-2 IPOPT iterations, so e is flat
 over the final distribution (its mean and the best point, 0.9 apart, score e 6.4e-5
@@ -92,8 +93,12 @@ DEFAULT_RESTARTS = 1
 # Where each lower level starts: "best" the best solution so far (a continuation), "reference"
 # the gait that best matches the target (Problem 2: the target; Problem 3: the tracking
 # solution), "both" both, the lower J kept.  Every start falls back to the fixed start.
+# Problem 2 under MuJoCo 4.1.0, ||w - w*|| for seeds 1 / 2 / 3: best 25.5 / - / 13.6 (old
+# target), both 10.0 / 0.33 / 10.2 (stopped at generations 46 / 92 / 58), reference see README.
+# Problem 3 keeps "best", the configuration its numbers were measured with.
 LOWER_LEVEL_STARTS = ("both", "best", "reference")
-DEFAULT_STARTS = "both"
+SYNTHETIC_STARTS = "reference"
+EXPERIMENTAL_STARTS = "best"
 
 
 def lowest_j_solve(solve_from: Callable[[str], Solution], starts: Sequence[str],
@@ -125,20 +130,21 @@ class GaitFitness:
     """One lower-level evaluation (picklable: it is shipped to worker processes).
 
     Solves predictive J11 walking for weights w from the upper level's ``warm_start``
-    (the best solution so far; ``warm_from_best=False``: not used) and, every time, from
-    ``reference_start`` when given (the gait that best matches the target: the target
-    itself in Problem 2, the tracking solution in Problem 3); keeps the converged solve of
-    lowest J (``lowest_j_solve``), retrying from ``start`` only if none converged; saves
-    the solution under ``store`` and returns e against the target stride.
+    (the best solution so far) when ``warm_from_best``, and from ``reference_start`` when
+    given (the gait that best matches the target); keeps the converged solve of lowest J
+    (``lowest_j_solve``), retrying from ``start`` only if none converged; saves the
+    solution under ``store`` and returns e against the target stride.
 
-    Why the second start (Problem 2, MuJoCo 4.1.0, seed 1's run without it, which ended
-    25.5 from w*): at the best w of its generations 15, 30, 60 and 124 the solve from the
-    target reached a lower J than the run's own continuation (0.423 / 0.495 / 0.485 / 0.467
-    against 0.480 / 0.565 / 0.560 / 0.525), and a much smaller e (0.05 / 0.10 / 0.08 / 0.04
-    against 0.67 / 0.59 / 0.59 / 0.41): the continuation had been following poor local
-    optima.  Started from the target, e is smooth around w* (2e-5 at w*, 2e-4, 2e-3, 4e-2
-    at log-normal perturbations of 5, 20, 50 %).  It costs one more solve per evaluation
-    (10-35 IPOPT iterations near w*, up to ~160 far from it).
+    Why the reference start (Problem 2, MuJoCo 4.1.0, seed 1's run from the best solution
+    so far only, which ended 25.5 from w*): at the best w of its generations 15, 30, 60 and
+    124 the solve from the target reached a lower J than the run's own continuation (0.423
+    / 0.495 / 0.485 / 0.467 against 0.480 / 0.565 / 0.560 / 0.525), and a much smaller e
+    (0.05 / 0.10 / 0.08 / 0.04 against 0.67 / 0.59 / 0.59 / 0.41): the continuation had
+    been following poor local optima.  Started from the target, e is smooth around w* (2e-5
+    at w*, 2e-4, 2e-3, 4e-2 at log-normal perturbations of 5, 20, 50 %).  Keeping both
+    starts did not cure it: the continuation still supplies low-J, low-e gaits away from w*
+    (two seeds of three sat 10 from w*, where e from the target alone falls monotonically
+    toward w*).
     """
 
     target: str  # solution.npz of a simulated target, or a gait-cycle CSV
@@ -245,7 +251,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   restarts: int = DEFAULT_RESTARTS,
                   n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
-                  starts: str = DEFAULT_STARTS,
+                  starts: str = SYNTHETIC_STARTS,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
                   callback=None) -> dict:
     """Problem 2: generate the target gait with w*, recover w from a start far from it.
@@ -352,7 +358,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
                      restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
-                     starts: str = DEFAULT_STARTS, scheduler: str | None = None, resume: bool = False,
+                     starts: str = EXPERIMENTAL_STARTS, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
     """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2.
 
