@@ -87,3 +87,21 @@ def test_bilevel_bounds_default_per_problem():
     assert _bounds(p.parse_args(["bilevel", "experimental", *ref]), experimental=True)[1] == (2000.0,) * 4
     args = p.parse_args(["bilevel", "experimental", *ref, "--upper", "50,50,50,50"])
     assert _bounds(args, experimental=True)[1] == (50.0,) * 4
+
+
+def test_bilevel_starts_option_offers_the_studies_choices_and_defaults_per_problem():
+    import argparse
+    import inspect
+
+    from mjgait.cli import _add_bilevel_common, build_parser
+    from mjgait.studies import identify
+
+    p = build_parser()
+    args = p.parse_args(["bilevel", "synthetic", "--out", "o", "--starts", "both"])
+    assert args.starts == "both" and p.parse_args(["bilevel", "synthetic", "--out", "o"]).starts is None
+    q = argparse.ArgumentParser()
+    _add_bilevel_common(q)
+    assert tuple(next(a for a in q._actions if a.dest == "starts").choices) == identify.LOWER_LEVEL_STARTS
+    # left unset, each study uses its own default
+    assert inspect.signature(identify.run_synthetic).parameters["starts"].default == "reference"
+    assert inspect.signature(identify.run_experimental).parameters["starts"].default == "best"
