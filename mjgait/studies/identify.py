@@ -94,7 +94,8 @@ DEFAULT_RESTARTS = 1
 # the gait that best matches the target (Problem 2: the target; Problem 3: the tracking
 # solution), "both" both, the lower J kept.  Every start falls back to the fixed start.
 # Problem 2 under MuJoCo 4.1.0, ||w - w*|| for seeds 1 / 2 / 3: best 25.5 / - / 13.6 (old
-# target), both 10.0 / 0.33 / 10.2 (stopped at generations 46 / 92 / 58), reference see README.
+# target), both 10.0 / 0.33 / 10.2 (stopped at generations 46 / 92 / 58), reference 0.45 / 0.29 /
+# 0.35 (seed 3 after its IPOP restart; 960 / 960 / 2608 evaluations).
 # Problem 3 keeps "best", the configuration its numbers were measured with.
 LOWER_LEVEL_STARTS = ("both", "best", "reference")
 SYNTHETIC_STARTS = "reference"
