@@ -145,3 +145,9 @@ def test_lower_level_starts_map_to_the_fitness_fields():
     assert identify._start_fields("reference", ref) == {"warm_from_best": False, "reference_start": str(ref)}
     with pytest.raises(ConfigError, match="unknown lower-level starts 'target'"):
         identify._start_fields("target", ref)
+
+
+def test_an_unknown_starts_name_is_refused_before_the_output_folder_is_made(tmp_path):
+    with pytest.raises(ConfigError, match="unknown lower-level starts"):
+        identify.run_synthetic(tmp_path / "out", starts="target", stream=io.StringIO())
+    assert not (tmp_path / "out").exists()

@@ -279,6 +279,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
         raise ConfigError(f"SD reference file not found: {sd_reference}")
     metrics.sd_policy(sd_policy)
     _check_weights(lower_level_start, lower, upper, "lower-level start weights")
+    _check_starts(starts)
     _prepare(out, resume, force)
     target_dir = out / "target"
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
@@ -376,6 +377,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     metrics.sd_policy(sd_policy)
     model = load_gait(edits=GAIT_VARIANTS[variant])
     read_gait_csv(reference, body_weight_n=model.weight)  # fails early on a bad file
+    _check_starts(starts)
     _prepare(out, resume, force)
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
                           start=str(out / "start" / "solution.npz"),
@@ -415,10 +417,14 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     return summary
 
 
-def _start_fields(starts: str, reference: Path) -> dict:
-    """GaitFitness fields for a ``LOWER_LEVEL_STARTS`` name."""
+def _check_starts(starts: str) -> None:
     if starts not in LOWER_LEVEL_STARTS:
         raise ConfigError(f"unknown lower-level starts {starts!r}; choose from {', '.join(LOWER_LEVEL_STARTS)}")
+
+
+def _start_fields(starts: str, reference: Path) -> dict:
+    """GaitFitness fields for a ``LOWER_LEVEL_STARTS`` name."""
+    _check_starts(starts)
     return {"warm_from_best": starts in ("both", "best"),
             "reference_start": str(reference) if starts in ("both", "reference") else None}
 
