@@ -235,10 +235,15 @@ def _record_lower_level(out: Path, fitness: GaitFitness, resume: bool) -> None:
     write_json(path, settings)
 
 
+def _start_solution(out: Path) -> Path:
+    """Where ``_initial_solution`` keeps the fixed start (known before it is solved)."""
+    return out / "start" / "solution.npz"
+
+
 def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, speed: float, variant: str,
                       stream) -> Path:
     """Predictive solution at the start weights (from the built-in guess): the first warm start."""
-    path = out / "start"
+    path = _start_solution(out).parent
     if not (path / "solution.npz").exists():
         print(f"lower level at the start weights {[round(float(v), 4) for v in w0]} (built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=path, speed=speed, n_intervals=n_intervals, substeps=substeps, variant=variant,
@@ -283,7 +288,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     _prepare(out, resume, force)
     target_dir = out / "target"
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
-                          start=str(out / "start" / "solution.npz"), sd_policy=sd_policy,
+                          start=str(_start_solution(out)), sd_policy=sd_policy,
                           **_start_fields(starts, target_dir / "solution.npz"),
                           sd_reference=None if sd_reference is None else str(sd_reference),
                           n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
@@ -380,7 +385,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     _check_starts(starts)
     _prepare(out, resume, force)
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
-                          start=str(out / "start" / "solution.npz"),
+                          start=str(_start_solution(out)),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
                           variant=variant, **_start_fields(starts, out / "tracking" / "solution.npz"))
     _record_lower_level(out, fitness, resume)
