@@ -94,6 +94,8 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
                                 seed=args.seed, maxiter=args.generations, popsize=args.popsize,
                                 restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps, speed=args.speed,
                                 sd_reference=args.sd_reference, **({"starts": args.starts} if args.starts else {}),
+                                **({} if args.refine_generations is None else
+                                   {"refine_generations": args.refine_generations}),
                                 scheduler=args.scheduler, resume=args.resume, force=args.force,
                                 bounds=_bounds(args), callback=logger and logger.log_generation)
     print(f"w = {[round(v, 4) for v in summary['w']]} ({summary['estimate']}), "
@@ -196,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--true-weights", type=_floats, default=[10.2804, 4.4200, 31.4896, 2.1915])
     p.add_argument("--sd-reference", type=Path, default=None,
                    help="gait CSV whose SDs normalise the errors (default: group-level SDs only)")
+    p.add_argument("--refine-generations", type=int, default=None,
+                   help="generations of the second, tighter-lower-level stage from the first run's estimate "
+                        "(0: none; default 25)")
     _add_bilevel_common(p)
     p.set_defaults(func=_bilevel_synthetic)
     p = bsub.add_parser("experimental", help="Problem 3: fit J11 weights to measured gait")

@@ -98,6 +98,13 @@ DEFAULT_RESTARTS = 1
 # 0.35 (seed 3 after its IPOP restart; 960 / 960 / 2608 evaluations).
 # Problem 3 keeps "best", the configuration its numbers were measured with.
 LOWER_LEVEL_STARTS = ("both", "best", "reference")
+# Problem 2's refinement: a second, short CMA-ES run from the first one's distribution mean,
+# with lower levels converged 100x tighter (IPOPT's acceptable_obj_change_tol 1e-6 instead of
+# 1e-4) against the target re-solved at w* by that same lower level (see ``refine_synthetic``).
+REFINE_GENERATIONS = 25
+REFINE_SIGMA = 0.05  # box units: ~4 % in each weight (the first run's spread near w*)
+REFINE_OBJ_CHANGE_TOL = 1e-6
+REFINE_MAX_ITER = 1000
 SYNTHETIC_STARTS = "reference"
 EXPERIMENTAL_STARTS = "best"
 
@@ -161,6 +168,7 @@ class GaitFitness:
     variant: str = DEFAULT_GAIT_VARIANT
     nthread: int = 1
     max_iter: int = 500
+    obj_change_tol: float | None = None  # IPOPT's acceptable_obj_change_tol; None: the solver's default
 
     def _cycle(self, path: str, model) -> GaitCycle:
         p = Path(path)
@@ -177,8 +185,11 @@ class GaitFitness:
         def solve_from(path: str) -> Solution:
             start = Solution.load(Path(path))
             guess = start.as_guess(with_multipliers=start.n_intervals == self.n_intervals)
+            options = {"max_iter": self.max_iter}
+            if self.obj_change_tol is not None:
+                options["acceptable_obj_change_tol"] = self.obj_change_tol
             return solve(prob, guess.resampled(self.n_intervals), warm=True, nthread=self.nthread, print_every=0,
-                         options={"max_iter": self.max_iter},
+                         options=options,
                          meta={"weights": [float(v) for v in w], "started_from": str(path)})
 
         starts = [p for p in (warm_start if self.warm_from_best else None, self.reference_start) if p]
@@ -212,7 +223,8 @@ def _prepare(out: Path, resume: bool, force: bool) -> None:
 LOWER_LEVEL = "lower_level.json"
 # the settings that decide what an evaluation computes (paths left out: --out may be given
 # relative to another folder on resume)
-_LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "speed", "variant", "max_iter")
+_LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "speed", "variant", "max_iter",
+                     "obj_change_tol")
 
 
 def _lower_level_settings(fitness: GaitFitness) -> dict:
@@ -257,7 +269,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   restarts: int = DEFAULT_RESTARTS,
                   n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
-                  starts: str = SYNTHETIC_STARTS,
+                  starts: str = SYNTHETIC_STARTS, refine_generations: int = REFINE_GENERATIONS,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
                   callback=None) -> dict:
     """Problem 2: generate the target gait with w*, recover w from a start far from it.
@@ -267,11 +279,15 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     start and from the built-in guess (see ``_make_target``), the same for every seed;
     the CMA-ES start ``start_weights`` is drawn per seed, at least x/÷3 from w* in every
     weight, unless given.  ``starts`` says where each lower level starts (``LOWER_LEVEL_STARTS``;
-    the reference is the target gait).
+    the reference is the target gait).  Then, unless ``refine_generations`` is 0, a short
+    second run refines the estimate with tighter lower levels (``refine_synthetic``); the
+    summary reports the refined estimate and keeps the first run's under ``first_stage``.
     """
     stream = stream or sys.stdout
     out = Path(out)
     lower, upper = bounds
+    if isinstance(refine_generations, bool) or not isinstance(refine_generations, int) or refine_generations < 0:
+        raise ConfigError(f"refine_generations must be a whole number >= 0, got {refine_generations!r}")
     _check_weights(true_weights, lower, upper, "true weights")
     rng = np.random.default_rng(seed)
     if start_weights is None:  # far from w*: log-uniform over the box, at least x/÷3 away
@@ -304,21 +320,107 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
                        names=list(WEIGHT_NAMES), executor=ex,
                        resume=resume, force=force, callback=callback)
-    w_true = np.asarray(true_weights, float)
-    summary = {"problem": "synthetic", **_estimates(res, w_true), "true_weights": list(true_weights),
-               "start_weights": list(map(float, start_weights)),
-               "lower_level_start_weights": list(map(float, lower_level_start)), "generations": res.generations,
-               "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
-               "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
-               "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)],
-               "lower_level_starts": starts}
-    if (target_dir / TARGET_CHOICE).exists():
-        summary["target"] = json.loads((target_dir / TARGET_CHOICE).read_text())
-    _warn_bounds(summary, lower, upper, stream)
-    summary["environment"] = environment()
-    write_json(out / "summary.json", summary)
-    _history_figure(out, res, true_weights)
+        w_true = np.asarray(true_weights, float)
+        summary = {"problem": "synthetic", **_estimates(res, w_true), "true_weights": list(true_weights),
+                   "start_weights": list(map(float, start_weights)),
+                   "lower_level_start_weights": list(map(float, lower_level_start)), "generations": res.generations,
+                   "evaluations": res.evaluations, "failures": res.failures, "wall_s": res.wall_s,
+                   "success": res.success, "message": res.message, "sd_policy": sd_policy, "seed": seed,
+                   "n_intervals": n_intervals, "substeps": substeps, "bounds": [list(lower), list(upper)],
+                   "lower_level_starts": starts, "refine_generations": refine_generations}
+        if (target_dir / TARGET_CHOICE).exists():
+            summary["target"] = json.loads((target_dir / TARGET_CHOICE).read_text())
+        summary["environment"] = environment()
+        _warn_bounds(summary, lower, upper, stream)
+        write_json(out / "summary.json", summary)  # the first stage is kept if the refinement fails
+        _history_figure(out, res, true_weights)
+        if refine_generations:
+            ref = refine_synthetic(out, fitness, res, true_weights, bounds=bounds, popsize=popsize,
+                                   generations=refine_generations, seed=seed, executor=ex, resume=resume,
+                                   force=force, callback=callback, stream=stream)
+            summary = _with_refinement(summary, res, ref, w_true, out / REFINE_DIR)
+            _warn_bounds(summary, lower, upper, stream)
+            write_json(out / "summary.json", summary)
+            _history_figure(out / REFINE_DIR, ref, true_weights)
     return summary
+
+
+REFINE_DIR = "refine"
+
+
+def refine_synthetic(out: Path, fitness: GaitFitness, first, true_weights, *, bounds, popsize: int | None,
+                     generations: int, seed: int, executor, resume: bool, force: bool, callback=None,
+                     stream=None):
+    """Problem 2's second stage, in ``out/refine``: CMA-ES from the first run's estimate
+    (``REFINE_SIGMA``, no restarts) with lower levels converged to ``REFINE_OBJ_CHANGE_TOL``,
+    against the target re-solved at w* by exactly that lower level, so that e(w*) = 0.
+
+    Why (MuJoCo 4.1.0, seed 1's run, which ended 0.45 from w*): at the first run's tolerance a
+    solve from the target stops after the minimum 10 iterations wherever w is near w*, so e
+    there measures ten steps, not an optimum: e(w*) was 2.1e-5 while the run's estimate had
+    7e-6, and the three seeds' estimates all had w2 and w3 low by 0.06-0.17 and 0.15-0.25.
+    With the tighter tolerance and the re-solved target, e along the line from w* to that
+    estimate rose steadily, 0 / 2.9e-6 / 3.9e-6 / 6.9e-6 / 1.4e-5 / 2.1e-5 / 4.2e-5 at 0 / 0.1 /
+    0.25 / 0.5 / 0.75 / 1 / 1.5 of the way; at the first run's tolerance it was not monotonic.
+    The tight solves take 17-480 IPOPT iterations instead of 10, hence a short second stage
+    rather than a tight first one.
+    """
+    stream = stream or sys.stdout
+    rdir = out / REFINE_DIR
+    lower, upper = bounds
+    tight = dataclasses.replace(fitness, obj_change_tol=REFINE_OBJ_CHANGE_TOL, max_iter=REFINE_MAX_ITER,
+                                target=str(rdir / "target" / "solution.npz"), store=str(rdir / "evaluations"))
+    rdir.mkdir(parents=True, exist_ok=True)
+    _record_lower_level(rdir, tight, resume)
+    _refined_target(rdir / "target", tight, Path(fitness.target), true_weights, stream)
+    use_mean = bool(first.mean_success) and first.mean_w is not None
+    w0 = np.asarray(first.mean_w if use_mean else first.w, float)
+    print(f"refinement: {generations} generations from {[round(float(v), 4) for v in w0]} "
+          f"(lower levels to acceptable_obj_change_tol {REFINE_OBJ_CHANGE_TOL:g})", file=stream, flush=True)
+    return optimize(tight, lower, upper, rdir, w0=w0, sigma0=REFINE_SIGMA, popsize=popsize, maxiter=generations,
+                    seed=seed, restarts=0, warm_start=fitness.start, names=list(WEIGHT_NAMES), executor=executor,
+                    resume=resume, force=force, callback=callback)
+
+
+def _refined_target(target_dir: Path, tight: GaitFitness, first_target: Path, true_weights, stream) -> None:
+    """``target_dir/solution.npz``: the lower level ``tight`` at w*, started from the first
+    target; refused (ConfigError) if that solve does not converge."""
+    path = target_dir / "solution.npz"
+    if path.exists():
+        return
+    print("refinement target: the target re-solved at w* with the tighter lower level", file=stream, flush=True)
+    solver = dataclasses.replace(tight, target=str(first_target), warm_from_best=False,
+                                 reference_start=str(first_target), store=str(target_dir.with_name("target_solve")))
+    ev = solver(np.asarray(true_weights, float), None)
+    if not ev.success:
+        raise ConfigError(f"the target re-solved at w* did not converge ({ev.message}); cannot refine")
+    tmp = target_dir.with_name(target_dir.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    shutil.copyfile(ev.payload, tmp / "solution.npz")
+    write_json(tmp / TARGET_CHOICE, {"solved_from": str(first_target), "e_against_first_target": ev.e,
+                                     "iterations": ev.iterations, "J": float(Solution.load(Path(ev.payload)).cost),
+                                     "acceptable_obj_change_tol": tight.obj_change_tol})
+    shutil.rmtree(target_dir, ignore_errors=True)
+    os.replace(tmp, target_dir)
+
+
+def _with_refinement(summary: dict, first, ref, w_true: np.ndarray, rdir: Path) -> dict:
+    """The summary with the refined estimate on top and the first run's under ``first_stage``."""
+    keys = ("w", "e", "weight_error", "estimate", "w_best_evaluation", "e_best_evaluation",
+            "weight_error_best_evaluation", "w_distribution_mean", "e_distribution_mean",
+            "weight_error_distribution_mean", "distribution_mean_converged", "runs", "chosen_run",
+            "generations", "evaluations", "failures", "wall_s", "success", "message")
+    out = {**summary, "first_stage": {k: summary[k] for k in keys if k in summary}}
+    out.update(_estimates(ref, w_true))
+    out.update({"generations": first.generations + ref.generations, "evaluations": first.evaluations + ref.evaluations,
+                "failures": first.failures + ref.failures, "wall_s": first.wall_s + ref.wall_s,
+                "success": bool(ref.success), "message": f"refinement: {ref.message}"})
+    out["refinement"] = {"generations": ref.generations, "evaluations": ref.evaluations, "failures": ref.failures,
+                         "wall_s": ref.wall_s, "sigma0": REFINE_SIGMA, "obj_change_tol": REFINE_OBJ_CHANGE_TOL,
+                         "max_iter": REFINE_MAX_ITER,
+                         "target": json.loads((rdir / "target" / TARGET_CHOICE).read_text())}
+    return out
 
 
 TARGET_CHOICE = "target_choice.json"
