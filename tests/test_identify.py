@@ -151,3 +151,115 @@ def test_an_unknown_starts_name_is_refused_before_the_output_folder_is_made(tmp_
     with pytest.raises(ConfigError, match="unknown lower-level starts"):
         identify.run_synthetic(tmp_path / "out", starts="target", stream=io.StringIO())
     assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_refine_generations_is_refused_before_the_output_folder_is_made(tmp_path):
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ConfigError, match="refine_generations must be a whole number"):
+            identify.run_synthetic(tmp_path / "out", refine_generations=bad, stream=io.StringIO())
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_resume_with_another_lower_level_tolerance_is_refused(tmp_path):
+    fitness = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz")
+    identify._record_lower_level(tmp_path, fitness, resume=False)
+    (tmp_path / "checkpoint.pkl").write_bytes(b"")
+    tight = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz",
+                                 obj_change_tol=1e-6)
+    with pytest.raises(identify.CheckpointError, match="obj_change_tol: None then, 1e-06 now"):
+        identify._record_lower_level(tmp_path, tight, resume=True)
+
+
+class _FakeEvaluation:
+    """Stands in for GaitFitness.__call__: records the fitness it ran as and writes a solution."""
+
+    def __init__(self, success: bool):
+        self.success, self.calls = success, []
+
+    def __call__(self, fitness, w, warm_start):
+        self.calls.append((fitness, np.asarray(w).tolist(), warm_start))
+        store = Path(fitness.store)
+        store.mkdir(parents=True, exist_ok=True)
+        path = store / "w_x.npz"
+        path.write_bytes(b"solution")
+        return identify.Evaluation(e=2e-5, success=self.success, iterations=479, wall_s=1.0,
+                                   message="converged" if self.success else "Maximum iterations", payload=str(path))
+
+
+def test_the_refinement_target_is_the_tight_lower_level_at_w_star_from_the_first_target(tmp_path, monkeypatch):
+    fake = _FakeEvaluation(success=True)
+    monkeypatch.setattr(identify.GaitFitness, "__call__", lambda self, w, warm: fake(self, w, warm))
+    class Saved:
+        cost = 0.445
+
+        def save(self, path):  # a Solution writes its arrays and a metadata file
+            Path(path).write_bytes(b"solution")
+            Path(path).with_suffix(".json").write_text("{}")
+
+    monkeypatch.setattr(identify.Solution, "load", staticmethod(lambda p: Saved()))
+    first = tmp_path / "target" / "solution.npz"
+    fitness = identify.GaitFitness(target=str(first), store=str(tmp_path / "evaluations"), start="a.npz",
+                                   warm_from_best=True, reference_start=None)
+    tight = identify.dataclasses.replace(fitness, obj_change_tol=1e-6, target=str(tmp_path / "refine/target/solution.npz"))
+    identify._refined_target(tmp_path / "refine" / "target", tight, first, W_TRUE, io.StringIO())
+    (ran, w, warm), = fake.calls
+    assert w == W_TRUE.tolist() and warm is None
+    # solved from the first target only, against it, with the tight tolerance
+    assert (ran.reference_start, ran.target, ran.warm_from_best, ran.obj_change_tol) == (str(first), str(first), False, 1e-6)
+    assert (tmp_path / "refine/target/solution.npz").read_bytes() == b"solution"
+    assert (tmp_path / "refine/target/solution.json").exists()
+    record = json.loads((tmp_path / "refine/target" / identify.TARGET_CHOICE).read_text())
+    assert record["e_against_first_target"] == 2e-5 and record["iterations"] == 479 and record["J"] == 0.445
+    identify._refined_target(tmp_path / "refine" / "target", tight, first, W_TRUE, io.StringIO())
+    assert len(fake.calls) == 1  # an existing refinement target is reused (a resumed run)
+
+
+def test_an_unconverged_refinement_target_is_refused_and_not_kept(tmp_path, monkeypatch):
+    fake = _FakeEvaluation(success=False)
+    monkeypatch.setattr(identify.GaitFitness, "__call__", lambda self, w, warm: fake(self, w, warm))
+    tight = identify.GaitFitness(target="t.npz", store="s", obj_change_tol=1e-6)
+    with pytest.raises(ConfigError, match="re-solved at w\\* did not converge \\(Maximum iterations\\)"):
+        identify._refined_target(tmp_path / "refine" / "target", tight, tmp_path / "t.npz", W_TRUE, io.StringIO())
+    assert not (tmp_path / "refine" / "target").exists()
+
+
+def test_the_summary_reports_the_refined_estimate_and_keeps_the_first_stage(tmp_path):
+    first = _result(True)
+    ref = BilevelResult(w=np.array([10.05, 4.0, 30.0, 2.0]), e=3e-6, success=True, message="maxiter",
+                        generations=25, evaluations=200, failures=1, wall_s=9.0, history=[], records=[],
+                        payload="b.npz", seed=1, out_dir=tmp_path, mean_w=np.array([10.02, 4.0, 30.0, 2.0]),
+                        mean_e=2e-6, mean_success=True, mean_payload="m.npz", runs=[{"run": 0}], chosen_run=0)
+    (tmp_path / "target").mkdir()
+    (tmp_path / "target" / identify.TARGET_CHOICE).write_text(json.dumps({"iterations": 479}))
+    summary = {"problem": "synthetic", **_estimates(first, W_TRUE), "generations": 3, "evaluations": 24,
+               "failures": 0, "wall_s": 1.0, "success": True, "message": "maxiter", "seed": 1}
+    out = identify._with_refinement(summary, first, ref, W_TRUE, tmp_path)
+    assert out["w"] == pytest.approx([10.02, 4.0, 30.0, 2.0]) and out["weight_error"] == pytest.approx(0.02)
+    assert out["e"] == 2e-6 and out["estimate"] == "distribution mean"
+    assert out["first_stage"]["weight_error"] == pytest.approx(0.1) and out["first_stage"]["evaluations"] == 24
+    assert (out["generations"], out["evaluations"], out["failures"], out["wall_s"]) == (28, 224, 1, 10.0)
+    assert out["refinement"]["target"] == {"iterations": 479} and out["refinement"]["evaluations"] == 200
+    assert out["seed"] == 1 and out["message"] == "refinement: maxiter"
+
+
+@pytest.mark.parametrize("tol", [None, 1e-6])
+def test_the_fitness_hands_its_tolerance_to_ipopt(tol, monkeypatch):
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_solve(prob, guess, **kw):
+        seen.update(kw["options"])
+        raise Stop
+
+    start = type("Start", (), {"n_intervals": 15, "as_guess": lambda self, with_multipliers: self,
+                               "resampled": lambda self, n: self})()
+    monkeypatch.setattr(identify, "solve", fake_solve)
+    monkeypatch.setattr(identify.Solution, "load", staticmethod(lambda p: start))
+    fitness = identify.GaitFitness(target="t.npz", store="s", reference_start="t.npz", warm_from_best=False,
+                                   max_iter=1000, obj_change_tol=tol)
+    with pytest.raises(Stop):
+        fitness(np.array([10.0, 4.0, 30.0, 2.0]), None)
+    assert seen["max_iter"] == 1000
+    assert seen.get("acceptable_obj_change_tol") == tol  # absent: the solver's default (1e-4)

@@ -397,9 +397,10 @@ def _refined_target(target_dir: Path, tight: GaitFitness, first_target: Path, tr
     tmp = target_dir.with_name(target_dir.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    shutil.copyfile(ev.payload, tmp / "solution.npz")
+    sol = Solution.load(Path(ev.payload))
+    sol.save(tmp / "solution.npz")  # arrays and their metadata file
     write_json(tmp / TARGET_CHOICE, {"solved_from": str(first_target), "e_against_first_target": ev.e,
-                                     "iterations": ev.iterations, "J": float(Solution.load(Path(ev.payload)).cost),
+                                     "iterations": ev.iterations, "J": float(sol.cost),
                                      "acceptable_obj_change_tol": tight.obj_change_tol})
     shutil.rmtree(target_dir, ignore_errors=True)
     os.replace(tmp, target_dir)
