@@ -7,7 +7,10 @@ and through a Dask LocalCluster of 2 workers; each lower level runs single-threa
 Each evaluation is Problem 2's default (``--starts reference``): solved warm (primal and
 dual) from the target gait.  Also compares IPOPT iterations of that lower level, of one
 warm start from the fixed start solution as in a first generation (``--starts best``), of
-both (``--starts both``) and of a cold solve (from the built-in guess).  JSON out.
+both (``--starts both``) and of a cold solve (from the built-in guess).  Finally, the cost
+of the refinement stage: a batch near w* (4 % log-normal spread, like its first generation)
+on 2 processes with the first stage's lower-level tolerance and with the refinement's.
+JSON out.
 
     python scripts/bench_bilevel.py [--batch 8] [--out bench/bilevel.json]
 """
@@ -25,7 +28,7 @@ import numpy as np
 from mjgait.costs import SEED_J11_WEIGHTS
 from mjgait.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from mjgait.io import write_json
-from mjgait.studies.identify import TRUE_WEIGHTS, GaitFitness
+from mjgait.studies.identify import REFINE_MAX_ITER, REFINE_OBJ_CHANGE_TOL, TRUE_WEIGHTS, GaitFitness
 from mjgait.studies.walking import WalkingJob, predict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,7 +69,7 @@ def main() -> None:
     from_both = dataclasses.replace(fitness, warm_from_best=True)
     fn = _Eval(fitness, str(start / "solution.npz"))
 
-    def run(label: str, executor) -> None:
+    def run(label: str, executor, fn=fn, batch=batch) -> None:
         t0 = time.perf_counter()
         with executor as ex:
             results = ex.map(fn, batch)
@@ -104,6 +107,15 @@ def main() -> None:
                      "warm_success": warm.success})
         print(rows[-1], flush=True)
     report["warm_vs_cold"] = rows
+    write_json(args.out, report)
+
+    # the refinement stage's lower level near w*, against the first stage's
+    near = [list(np.asarray(TRUE_WEIGHTS) * np.exp(rng.normal(0, 0.04, 4))) for _ in range(args.batch)]
+    tight = dataclasses.replace(fitness, obj_change_tol=REFINE_OBJ_CHANGE_TOL, max_iter=REFINE_MAX_ITER)
+    run("near_w_star_first_stage_tolerance", ProcessExecutor(2), batch=near)
+    run("near_w_star_refinement_tolerance", ProcessExecutor(2), fn=_Eval(tight, fn.warm), batch=near)
+    report["refinement_cost_ratio"] = (report["near_w_star_first_stage_tolerance"]["evaluations_per_hour"]
+                                       / report["near_w_star_refinement_tolerance"]["evaluations_per_hour"])
     write_json(args.out, report)
     print(f"wrote {args.out}")
 

@@ -105,3 +105,28 @@ def test_bilevel_starts_option_offers_the_studies_choices_and_defaults_per_probl
     # left unset, each study uses its own default
     assert inspect.signature(identify.run_synthetic).parameters["starts"].default == "reference"
     assert inspect.signature(identify.run_experimental).parameters["starts"].default == "best"
+
+
+def test_bilevel_synthetic_passes_refine_generations_and_its_help_states_the_default(monkeypatch, capsys):
+    import inspect
+
+    from mjgait import cli
+    from mjgait.studies import identify
+
+    default = inspect.signature(identify.run_synthetic).parameters["refine_generations"].default
+    assert default == identify.REFINE_GENERATIONS
+    seen = {}
+
+    def fake_run(out, **kw):
+        seen.update(kw)
+        raise identify.ConfigError("stop here")
+
+    monkeypatch.setattr(identify, "run_synthetic", fake_run)
+    assert cli.main(["bilevel", "synthetic", "--out", "o", "--refine-generations", "0"]) != 0
+    assert seen["refine_generations"] == 0
+    seen.clear()
+    cli.main(["bilevel", "synthetic", "--out", "o"])
+    assert "refine_generations" not in seen  # unset: the study's own default
+    action = next(a for a in cli.build_parser()._subparsers._group_actions[0].choices["bilevel"]
+                  ._subparsers._group_actions[0].choices["synthetic"]._actions if a.dest == "refine_generations")
+    assert f"default {default}" in action.help
