@@ -12,7 +12,7 @@ of the refinement stage: a batch near w* (4 % log-normal spread, like its first 
 on 2 processes with the first stage's lower-level tolerance and with the refinement's.
 JSON out.
 
-    python scripts/bench_bilevel.py [--batch 8] [--out bench/bilevel.json]
+    python scripts/bench_bilevel.py [--batch 8] [--parts far,starts,near] [--out bench/bilevel.json]
 """
 
 from __future__ import annotations
@@ -48,10 +48,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--batch", type=int, default=8, help="evaluations per executor")
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "bilevel.json")
+    p.add_argument("--parts", default="far,starts,near",
+                   help="comma-separated: far (throughput far from w*: 1, 2 processes, Dask), starts (IPOPT "
+                        "iterations by start, and cold), near (the refinement's lower level near w*)")
     args = p.parse_args()
+    parts = set(args.parts.split(","))
+    if not parts or parts - {"far", "starts", "near"}:
+        p.error(f"--parts takes far, starts, near; got {args.parts!r}")
     work = args.out.parent / "bilevel_runs"
     work.mkdir(parents=True, exist_ok=True)
-    report: dict = {"cpus": os.cpu_count(), "batch": args.batch}
+    report: dict = {"cpus": os.cpu_count(), "batch": args.batch, "parts": sorted(parts)}
 
     start = work / "start"
     if not (start / "solution.npz").exists():
@@ -81,18 +87,19 @@ def main() -> None:
         print(label, report[label], flush=True)
         write_json(args.out, report)
 
-    run("serial_1_worker", SerialExecutor())
-    run("processes_2_workers", ProcessExecutor(2))
-    from distributed import LocalCluster
+    if "far" in parts:
+        run("serial_1_worker", SerialExecutor())
+        run("processes_2_workers", ProcessExecutor(2))
+        from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        run("dask_localcluster_2_workers", DaskExecutor(cluster.scheduler_address))
-    report["speedup_2_processes"] = (report["processes_2_workers"]["evaluations_per_hour"]
-                                     / report["serial_1_worker"]["evaluations_per_hour"])
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            run("dask_localcluster_2_workers", DaskExecutor(cluster.scheduler_address))
+        report["speedup_2_processes"] = (report["processes_2_workers"]["evaluations_per_hour"]
+                                         / report["serial_1_worker"]["evaluations_per_hour"])
 
     # warm vs cold lower levels for the first three weight vectors
     rows = []
-    for i, w in enumerate(batch[:3]):
+    for i, w in enumerate(batch[:3] if "starts" in parts else []):
         warm = fn(w)
         best = from_best(np.asarray(w), fn.warm)
         both = from_both(np.asarray(w), fn.warm)
@@ -106,8 +113,12 @@ def main() -> None:
                      "cold_wall_s": summ["wall_total_s"], "cold_success": cold.success,
                      "warm_success": warm.success})
         print(rows[-1], flush=True)
-    report["warm_vs_cold"] = rows
-    write_json(args.out, report)
+    if rows:
+        report["warm_vs_cold"] = rows
+        write_json(args.out, report)
+    if "near" not in parts:
+        print(f"wrote {args.out}")
+        return
 
     # the refinement stage's lower level near w*, against the first stage's
     near = [list(np.asarray(TRUE_WEIGHTS) * np.exp(rng.normal(0, 0.04, 4))) for _ in range(args.batch)]
