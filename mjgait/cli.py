@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gait CSV whose SDs normalise the errors (default: group-level SDs only)")
     p.add_argument("--refine-generations", type=int, default=None,
                    help="generations of the second, tighter-lower-level stage from the first run's estimate "
-                        "(0: none; default 25)")
+                        "(0: none; default 15)")
     _add_bilevel_common(p)
     p.set_defaults(func=_bilevel_synthetic)
     p = bsub.add_parser("experimental", help="Problem 3: fit J11 weights to measured gait")

@@ -12,7 +12,8 @@ of the refinement stage: a batch near w* (4 % log-normal spread, like its first 
 on 2 processes with the first stage's lower-level tolerance and with the refinement's.
 JSON out.
 
-    python scripts/bench_bilevel.py [--batch 8] [--parts far,starts,near] [--out bench/bilevel.json]
+    python scripts/bench_bilevel.py [--batch 8] [--parts far,starts,near] [--target SOLUTION.npz]
+                                    [--out bench/bilevel.json]
 """
 
 from __future__ import annotations
@@ -51,26 +52,32 @@ def main() -> None:
     p.add_argument("--parts", default="far,starts,near",
                    help="comma-separated: far (throughput far from w*: 1, 2 processes, Dask), starts (IPOPT "
                         "iterations by start, and cold), near (the refinement's lower level near w*)")
+    p.add_argument("--target", type=Path, default=None,
+                   help="solution.npz of the target gait, e.g. a Problem 2 run's out/target/solution.npz "
+                        "(default: predicted at w* from the fixed start)")
     args = p.parse_args()
+    if args.target is not None and not args.target.is_file():
+        p.error(f"target not found: {args.target}")
     parts = set(args.parts.split(","))
     if not parts or parts - {"far", "starts", "near"}:
         p.error(f"--parts takes far, starts, near; got {args.parts!r}")
     work = args.out.parent / "bilevel_runs"
     work.mkdir(parents=True, exist_ok=True)
-    report: dict = {"cpus": os.cpu_count(), "batch": args.batch, "parts": sorted(parts)}
+    report: dict = {"cpus": os.cpu_count(), "batch": args.batch, "parts": sorted(parts),
+                    "target": None if args.target is None else str(args.target)}
 
     start = work / "start"
     if not (start / "solution.npz").exists():
         predict(WalkingJob(out=start, print_every=0, n_intervals=15, substeps=5), "J11", list(SEED_J11_WEIGHTS))
-    target = work / "target"
-    if not (target / "solution.npz").exists():
-        predict(WalkingJob(out=target, print_every=0, guess=start, nthread=1, n_intervals=15, substeps=5),
+    target_file = work / "target" / "solution.npz" if args.target is None else args.target
+    if not target_file.exists():
+        predict(WalkingJob(out=target_file.parent, print_every=0, guess=start, nthread=1, n_intervals=15, substeps=5),
                 "J11", list(TRUE_WEIGHTS))
     rng = np.random.default_rng(0)
     batch = [list(np.asarray(SEED_J11_WEIGHTS) * np.exp(rng.normal(0, 0.3, 4))) for _ in range(args.batch)]
-    fitness = GaitFitness(target=str(target / "solution.npz"), store=str(work / "evals"),
+    fitness = GaitFitness(target=str(target_file), store=str(work / "evals"),
                           start=str(start / "solution.npz"), warm_from_best=False,
-                          reference_start=str(target / "solution.npz"))
+                          reference_start=str(target_file))
     from_best = dataclasses.replace(fitness, warm_from_best=True, reference_start=None)
     from_both = dataclasses.replace(fitness, warm_from_best=True)
     fn = _Eval(fitness, str(start / "solution.npz"))

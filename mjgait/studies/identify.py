@@ -101,7 +101,9 @@ LOWER_LEVEL_STARTS = ("both", "best", "reference")
 # Problem 2's refinement: a second, short CMA-ES run from the first one's distribution mean,
 # with lower levels converged 100x tighter (IPOPT's acceptable_obj_change_tol 1e-6 instead of
 # 1e-4) against the target re-solved at w* by that same lower level (see ``refine_synthetic``).
-REFINE_GENERATIONS = 25
+# Seeds 1 / 2 / 3 under MuJoCo 4.1.0: ||w - w*|| 0.45 / 0.29 / 0.35 after the first stage,
+# 0.17 / 0.32 / 0.18 after 15 refinement generations (120 evaluations each).
+REFINE_GENERATIONS = 15
 REFINE_SIGMA = 0.05  # box units: ~4 % in each weight (the first run's spread near w*)
 REFINE_OBJ_CHANGE_TOL = 1e-6
 REFINE_MAX_ITER = 1000
