@@ -364,7 +364,8 @@ def refine_synthetic(out: Path, fitness: GaitFitness, first, true_weights, *, bo
     With the tighter tolerance and the re-solved target, e along the line from w* to that
     estimate rose steadily, 0 / 2.9e-6 / 3.9e-6 / 6.9e-6 / 1.4e-5 / 2.1e-5 / 4.2e-5 at 0 / 0.1 /
     0.25 / 0.5 / 0.75 / 1 / 1.5 of the way; at the first run's tolerance it was not monotonic.
-    The tight solves take 17-480 IPOPT iterations instead of 10, hence a short second stage
+    The tight solves take a median 140-180 IPOPT iterations instead of ~10 (142 evaluations/h
+    against 6130/h on 2 processes, scripts/bench_bilevel.py), hence a short second stage
     rather than a tight first one.
     """
     stream = stream or sys.stdout
