@@ -170,6 +170,14 @@ def test_a_resume_with_another_lower_level_tolerance_is_refused(tmp_path):
         identify._record_lower_level(tmp_path, tight, resume=True)
 
 
+def _tiny_solution() -> identify.Solution:
+    """A real (if tiny) Solution, so saving and loading it is exercised for real."""
+    return identify.Solution(success=True, status=1, message="converged", iterations=479, wall_s=1.0,
+                             X=np.zeros((3, 2)), U=np.zeros((2, 1)), T=0.5, samples=np.zeros((4, 2)),
+                             columns=("a", "b"), cost=0.445, cost_terms={"effort": 0.445}, max_defect=1e-6,
+                             max_defect_scaled=1e-6, substeps=2, model_name="tiny")
+
+
 class _FakeEvaluation:
     """Stands in for GaitFitness.__call__: records the fitness it ran as and writes a solution."""
 
@@ -180,8 +188,7 @@ class _FakeEvaluation:
         self.calls.append((fitness, np.asarray(w).tolist(), warm_start))
         store = Path(fitness.store)
         store.mkdir(parents=True, exist_ok=True)
-        path = store / "w_x.npz"
-        path.write_bytes(b"solution")
+        path = _tiny_solution().save(store / "w_x.npz")
         return identify.Evaluation(e=2e-5, success=self.success, iterations=479, wall_s=1.0,
                                    message="converged" if self.success else "Maximum iterations", payload=str(path))
 
@@ -189,14 +196,6 @@ class _FakeEvaluation:
 def test_the_refinement_target_is_the_tight_lower_level_at_w_star_from_the_first_target(tmp_path, monkeypatch):
     fake = _FakeEvaluation(success=True)
     monkeypatch.setattr(identify.GaitFitness, "__call__", lambda self, w, warm: fake(self, w, warm))
-    class Saved:
-        cost = 0.445
-
-        def save(self, path):  # a Solution writes its arrays and a metadata file
-            Path(path).write_bytes(b"solution")
-            Path(path).with_suffix(".json").write_text("{}")
-
-    monkeypatch.setattr(identify.Solution, "load", staticmethod(lambda p: Saved()))
     first = tmp_path / "target" / "solution.npz"
     fitness = identify.GaitFitness(target=str(first), store=str(tmp_path / "evaluations"), start="a.npz",
                                    warm_from_best=True, reference_start=None)
@@ -206,8 +205,8 @@ def test_the_refinement_target_is_the_tight_lower_level_at_w_star_from_the_first
     assert w == W_TRUE.tolist() and warm is None
     # solved from the first target only, against it, with the tight tolerance
     assert (ran.reference_start, ran.target, ran.warm_from_best, ran.obj_change_tol) == (str(first), str(first), False, 1e-6)
-    assert (tmp_path / "refine/target/solution.npz").read_bytes() == b"solution"
-    assert (tmp_path / "refine/target/solution.json").exists()
+    saved = identify.Solution.load(tmp_path / "refine/target/solution.npz")  # arrays and metadata both there
+    assert saved.cost == 0.445 and saved.X.shape == (3, 2) and saved.model_name == "tiny"
     record = json.loads((tmp_path / "refine/target" / identify.TARGET_CHOICE).read_text())
     assert record["e_against_first_target"] == 2e-5 and record["iterations"] == 479 and record["J"] == 0.445
     identify._refined_target(tmp_path / "refine" / "target", tight, first, W_TRUE, io.StringIO())
