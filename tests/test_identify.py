@@ -262,3 +262,22 @@ def test_the_fitness_hands_its_tolerance_to_ipopt(tol, monkeypatch):
         fitness(np.array([10.0, 4.0, 30.0, 2.0]), None)
     assert seen["max_iter"] == 1000
     assert seen.get("acceptable_obj_change_tol") == tol  # absent: the solver's default (1e-4)
+
+
+def test_force_removes_the_studys_products_and_resume_keeps_them(tmp_path):
+    out = tmp_path / "out"
+    (out / "target").mkdir(parents=True)
+    (out / "target" / "solution.npz").write_bytes(b"old target")
+    (out / "refine" / "target").mkdir(parents=True)
+    (out / identify.LOWER_LEVEL).write_text("{}")
+    (out / "checkpoint.pkl").write_bytes(b"")
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(identify.CheckpointError, match="--resume to continue or --force"):
+        identify._prepare(out, resume=False, force=False)
+    identify._prepare(out, resume=True, force=False)
+    assert (out / "target" / "solution.npz").exists() and (out / "refine").exists()
+    identify._prepare(out, resume=False, force=True)
+    # a forced new run solves its start and target afresh, under its own settings
+    assert not (out / "target").exists() and not (out / "refine").exists() and not (out / identify.LOWER_LEVEL).exists()
+    assert (out / "notes.txt").read_text() == "mine"  # only the study's own products go
+    assert identify.LOWER_LEVEL in identify.STUDY_PRODUCTS and identify.REFINE_DIR in identify.STUDY_PRODUCTS

@@ -216,9 +216,23 @@ def _check_weights(w, lower, upper, what: str) -> None:
         raise ConfigError(f"{what} {list(w)} lie outside the bounds {list(lower)}..{list(upper)}")
 
 
+# What a study derives in its output folder besides the upper level's own files: a resumed
+# run reuses them; --force removes them, so a new run with other settings cannot pick up a
+# start, target or tracking gait solved under the old ones.
+STUDY_PRODUCTS = ("start", "target", "target.tmp", "target_candidates", "tracking", "evaluations", "refine",
+                  "lower_level.json", "summary.json", "convergence.png", "gait.png", "activations.png")
+
+
 def _prepare(out: Path, resume: bool, force: bool) -> None:
     if (out / "checkpoint.pkl").exists() and not (resume or force):
         raise CheckpointError(f"{out} holds a checkpoint; use --resume to continue or --force to start over")
+    if force and not resume:
+        for name in STUDY_PRODUCTS:
+            path = out / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            elif path.exists():
+                path.unlink()
     out.mkdir(parents=True, exist_ok=True)
 
 
