@@ -31,7 +31,7 @@ as the upper level passes it), ``reference`` the gait that best matches the targ
 (Problem 2: the target itself; Problem 3: the tracking solution), ``both`` both, the lower
 J kept (``lowest_j_solve``); a start that fails is retried from the fixed start (the J11
 optimum at the start weights).  ``reference`` makes e(w) a deterministic function of w
-again, now one that is smooth around w* (a solve from the target at w* returns it); it is
+again, now one that is smooth around w* (a solve from the target at w* stays 2e-5 from it); it is
 Problem 2's default.  Problem 3 keeps ``best``, with which its numbers were measured.
 
 What the continuation costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
@@ -216,11 +216,13 @@ def _check_weights(w, lower, upper, what: str) -> None:
         raise ConfigError(f"{what} {list(w)} lie outside the bounds {list(lower)}..{list(upper)}")
 
 
+LOWER_LEVEL = "lower_level.json"
+REFINE_DIR = "refine"
 # What a study derives in its output folder besides the upper level's own files: a resumed
 # run reuses them; --force removes them, so a new run with other settings cannot pick up a
 # start, target or tracking gait solved under the old ones.
-STUDY_PRODUCTS = ("start", "target", "target.tmp", "target_candidates", "tracking", "evaluations", "refine",
-                  "lower_level.json", "summary.json", "convergence.png", "gait.png", "activations.png")
+STUDY_PRODUCTS = ("start", "target", "target.tmp", "target_candidates", "tracking", "evaluations", REFINE_DIR,
+                  LOWER_LEVEL, "summary.json", "convergence.png", "gait.png", "activations.png")
 
 
 def _prepare(out: Path, resume: bool, force: bool) -> None:
@@ -236,7 +238,6 @@ def _prepare(out: Path, resume: bool, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-LOWER_LEVEL = "lower_level.json"
 # the settings that decide what an evaluation computes (paths left out: --out may be given
 # relative to another folder on resume)
 _LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "speed", "variant", "max_iter",
@@ -361,9 +362,6 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     return summary
 
 
-REFINE_DIR = "refine"
-
-
 def refine_synthetic(out: Path, fitness: GaitFitness, first, true_weights, *, bounds, popsize: int | None,
                      generations: int, seed: int, executor, resume: bool, force: bool, callback=None,
                      stream=None):
@@ -425,12 +423,10 @@ def _refined_target(target_dir: Path, tight: GaitFitness, first_target: Path, tr
 
 def _with_refinement(summary: dict, first, ref, w_true: np.ndarray, rdir: Path) -> dict:
     """The summary with the refined estimate on top and the first run's under ``first_stage``."""
-    keys = ("w", "e", "weight_error", "estimate", "w_best_evaluation", "e_best_evaluation",
-            "weight_error_best_evaluation", "w_distribution_mean", "e_distribution_mean",
-            "weight_error_distribution_mean", "distribution_mean_converged", "runs", "chosen_run",
-            "generations", "evaluations", "failures", "wall_s", "success", "message")
+    refined = _estimates(ref, w_true)
+    keys = (*refined, "generations", "evaluations", "failures", "wall_s", "success", "message")
     out = {**summary, "first_stage": {k: summary[k] for k in keys if k in summary}}
-    out.update(_estimates(ref, w_true))
+    out.update(refined)
     out.update({"generations": first.generations + ref.generations, "evaluations": first.evaluations + ref.evaluations,
                 "failures": first.failures + ref.failures, "wall_s": first.wall_s + ref.wall_s,
                 "success": bool(ref.success), "message": f"refinement: {ref.message}"})
