@@ -20,7 +20,13 @@ import numpy as np
 
 from .dynamics import SignalLayout
 from .errors import ConfigError
-from .metabolics import MetabolicsOptions, MuscleCurves, fast_twitch_fractions, mujoco_muscle_rates
+from .metabolics import (
+    MetabolicsOptions,
+    MuscleCurves,
+    fast_twitch_fractions,
+    model_muscle_rates,
+    sample_inputs,
+)
 from .model import SPECIFIC_TENSION, Model
 
 
@@ -711,30 +717,24 @@ class Metabolic(CostTerm):
     # -------------------------------------------------------------- pieces
     def _inputs(self, traj: Trajectory) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The rate function's inputs (K, n) and the sample columns they come from."""
-        model, L = traj.model, traj.layout
         N = traj.U.shape[0]
         if N * traj.substeps != traj.K:
             raise ConfigError(f"{traj.K} samples do not match {N} intervals of {traj.substeps} substeps")
-        cols = {k: _muscle_sensor_cols(L, model, k) for k in ("len", "vel", "frc")}
-        cols["act"] = _muscle_cols(traj, model)
-        x = {k: traj.samples[:, c] for k, c in cols.items()}
-        x["ctrl"] = traj.U[np.arange(traj.K) // traj.substeps][:, model.muscle_ids]
-        return x, cols
+        return sample_inputs(traj.model, traj.layout.index, traj.samples, traj.U, traj.substeps)
 
-    def _rate_function(self, model: Model):
-        params = model.muscle_params
+    def _rate_function(self, model: Model, dt: float):
         curves = MuscleCurves.from_model(model)
-        ft = fast_twitch_fractions(params.names)
+        ft = fast_twitch_fractions(model.muscle_params.names)
 
-        def rate(x: dict[str, np.ndarray]) -> np.ndarray:
-            return mujoco_muscle_rates(x["len"], x["vel"], x["frc"], x["ctrl"], x["act"], params,
-                                       fast_twitch_fraction=ft, curves=curves, options=self.options).total
+        def rate(x: dict[str, np.ndarray], dt: float = dt) -> np.ndarray:
+            return model_muscle_rates(model, x, dt, fast_twitch_fraction=ft, curves=curves,
+                                      options=self.options).total
         return rate
 
     def rates(self, traj: Trajectory) -> np.ndarray:
         """Per-sample, per-muscle metabolic rates Edot (K, n_muscles), W (unweighted)."""
         x, _ = self._inputs(traj)
-        return self._rate_function(traj.model)(x)
+        return self._rate_function(traj.model, traj.dt)(x)
 
     def _distance(self, traj: Trajectory) -> float:
         if self.distance == "pelvis":
@@ -756,7 +756,7 @@ class Metabolic(CostTerm):
         M = model.total_mass
         w = muscle_weight_vector(model, self.muscle_weights)
         x, cols = self._inputs(traj)
-        rate = self._rate_function(model)
+        rate = self._rate_function(model, traj.dt)
         edot = rate(x)
         energy = traj.dt * float(np.sum(edot @ w)) + self.basal * M * traj.T
         d = self._distance(traj)
@@ -767,6 +767,9 @@ class Metabolic(CostTerm):
         params = model.muscle_params
         steps = {"len": params.optimal_fiber_length, "vel": params.optimal_fiber_length,
                  "frc": params.max_isometric_force, "act": np.ones(len(w)), "ctrl": np.ones(len(w))}
+        compliant = params.compliant
+        if compliant.any():  # the fibre-length state of compliant muscles (their own column)
+            steps["fib"] = np.where(compliant, 1.0, 0.0)
         c_rate = self.scale * traj.dt * w / (M * d_eff)  # dJ / dEdot_ki
         g = np.zeros_like(traj.samples)
         gU = np.zeros_like(traj.U)
@@ -776,17 +779,25 @@ class Metabolic(CostTerm):
             xm = dict(x)
             xp[key] = x[key] + h
             xm[key] = x[key] - h
-            dedx = (rate(xp) - rate(xm)) / (2.0 * h)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                dedx = np.where(h > 0, (rate(xp) - rate(xm)) / (2.0 * np.where(h > 0, h, 1.0)), 0.0)
             gk = c_rate * dedx
             if key == "ctrl":
                 per_interval = gk.reshape(traj.U.shape[0], traj.substeps, -1).sum(axis=1)
                 gU[:, model.muscle_ids] += per_interval
+            elif key == "fib":
+                np.add.at(g, (slice(None), cols[key][compliant]), gk[:, compliant])
             else:
                 g[:, cols[key]] += gk
 
-        # T: energy is proportional to T at fixed samples; D through its own T dependence
+        # T: energy is proportional to T at fixed samples; D through its own T dependence;
+        # compliant muscles' fibre states also depend on the timestep dt = T / K
         dval_dd = -val / d_eff * d_slope
         gT = val / traj.T
+        if compliant.any():
+            hd = 1e-4 * traj.dt
+            dedt = (rate(x, traj.dt + hd) - rate(x, traj.dt - hd)) / (2.0 * hd)
+            gT += float(np.sum(c_rate * dedt)) / traj.K
         gX = None
         if self.distance == "pelvis":
             tx = model.qpos_index("pelvis_tx")

@@ -36,6 +36,7 @@ from mujoco import rollout
 
 from .errors import ConfigError
 from .model import Model
+from .muscles import ensure_native
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 # [qpos, qvel, act]: the optimisation state, in mj_getState/mj_setState's order
@@ -107,6 +108,7 @@ class IntervalDynamics:
                  fd_step: float = 1e-6, scale: np.ndarray | None = None, sensitivity: str = "transition_fd"):
         if n_intervals < 1 or substeps < 1:
             raise ConfigError("need at least one interval and one substep")
+        ensure_native(model.mj)  # MuJoCo's callbacks are per process: a compliant muscle needs them here
         self.model = model
         self.N = int(n_intervals)
         self.S = int(substeps)

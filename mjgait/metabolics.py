@@ -72,7 +72,7 @@ MuJoCo's own piecewise-quadratic curves (:class:`MuscleCurves`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING
@@ -377,11 +377,15 @@ class MuscleCurves:
 
     @classmethod
     def from_model(cls, model: Model) -> MuscleCurves:
-        """The curve parameters of a model's muscles (actuator gainprm/biasprm), muscle order."""
+        """The curve parameters of a model's muscles (actuator gainprm/biasprm), muscle order;
+        MuJoCo's defaults for compliant-tendon muscles, which use Millard's curves instead."""
         ids = model.muscle_ids
         gain, bias = model.mj.actuator_gainprm[ids], model.mj.actuator_biasprm[ids]
-        return cls(lmin=gain[:, 4].copy(), lmax=gain[:, 5].copy(), passive_lmax=bias[:, 5].copy(),
-                   fpmax=bias[:, 7].copy())
+        rigid = ~np.isin(ids, model.compliant_ids)
+        d = cls()
+        pick = lambda x, default: np.where(rigid, x, default)  # noqa: E731
+        return cls(lmin=pick(gain[:, 4], d.lmin), lmax=pick(gain[:, 5], d.lmax),
+                   passive_lmax=pick(bias[:, 5], d.passive_lmax), fpmax=pick(bias[:, 7], d.fpmax))
 
     def active_force_length(self, norm_length: ArrayLike) -> np.ndarray:
         """FL(l~), dimensionless, in [0, 1]."""
@@ -452,6 +456,77 @@ def mujoco_muscle_rates(length: ArrayLike, velocity: ArrayLike, force: ArrayLike
     f_active = f_total - f0 * curves.passive_force(lt)
     ft = fast_twitch_fractions(params.names) if fast_twitch_fraction is None else fast_twitch_fraction
     return umberger2003(u, a, lt, v_m, f_active, curves.active_force_length(lt),
+                        params.optimal_fiber_length, params.mass, ft, options)
+
+
+MUSCLE_INPUTS = ("len", "vel", "frc", "act", "fib", "ctrl")
+"""Sampled inputs of :func:`model_muscle_rates`, each (K, n_muscles): MTU length (m), MTU
+velocity (m/s), actuator force (N, negative when pulling), activation, the fibre-length
+state l~ (read for compliant-tendon muscles only) and the excitation."""
+
+
+def sample_inputs(model: Model, column: Callable[[str], int], samples: np.ndarray, U: np.ndarray,
+                  substeps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The :data:`MUSCLE_INPUTS` of every sample (K, nsig) of a trajectory, and the sample
+    column each comes from (``column(name)`` maps a signal column name to its index).
+    Needs the per-muscle 'len_', 'vel_', 'frc_' sensors; 'ctrl' is the interval's control
+    ``U[k // substeps]`` and has no column; rigid muscles have no fibre state, their 'fib'
+    column repeats 'act' (never read)."""
+    names = model.muscle_names
+    comp = set(model.compliant_ids.tolist())
+    try:
+        cols = {k: np.array([column(f"{k}_{m}") for m in names]) for k in ("len", "vel", "frc")}
+    except (KeyError, ConfigError) as exc:
+        raise ConfigError(f"the signals lack a muscle sensor ({exc}); cannot compute the metabolic cost") from None
+    cols["act"] = np.array([column(f"a:{m}") for m in names])
+    cols["fib"] = np.array([column(f"l:{m}") if i in comp else column(f"a:{m}")
+                            for i, m in zip(model.muscle_ids, names)])
+    x = {k: samples[:, c] for k, c in cols.items()}
+    K = samples.shape[0]
+    x["ctrl"] = U[np.arange(K) // substeps][:, model.muscle_ids]
+    return x, cols
+
+
+def fibre_quantities(model: Model, x: Mapping[str, np.ndarray], dt: float,
+                     curves: MuscleCurves | None = None) -> dict[str, np.ndarray]:
+    """Normalised fibre length, fibre velocity (m/s), active fibre force F_CE (N) and the
+    force-length multiplier F_iso of every muscle sample, for either tendon model.
+
+    Rigid tendon: see :func:`mujoco_muscle_rates`.  Compliant tendon: the quantities of
+    the step that starts at the sample (``mjgait.muscles.compliant_fibre_states``, the
+    computation MuJoCo's step ran): l~ at the end of the step, its velocity, and
+    F_CE = F0 a f_L(l~) f_V(v~) (the fibre damping and passive element do no metabolic work).
+    ``dt`` is the physics timestep (only compliant muscles use it)."""
+    params = model.muscle_params
+    curves = MuscleCurves.from_model(model) if curves is None else curves
+    lt, v = mujoco_fiber_state(x["len"], x["vel"], params)
+    f0 = params.max_isometric_force
+    f_active = -np.asarray(x["frc"], dtype=float) - f0 * curves.passive_force(lt)
+    fiso = curves.active_force_length(lt)
+    comp = params.compliant if params.compliant is not None else np.zeros(len(params.names), bool)
+    if comp.any():
+        from .muscles import compliant_fibre_states  # noqa: PLC0415
+
+        c = compliant_fibre_states(model.mj, model.muscle_ids[comp], np.asarray(x["act"])[..., comp],
+                                   np.asarray(x["fib"])[..., comp], np.asarray(x["len"])[..., comp],
+                                   np.asarray(x["vel"])[..., comp], dt)
+        a = np.clip(np.asarray(x["act"], dtype=float)[..., comp], 0.0, 1.0)
+        lt[..., comp] = c["length"]
+        v[..., comp] = c["velocity"]
+        f_active[..., comp] = f0[comp] * a * c["f_active"] * c["f_velocity"]
+        fiso[..., comp] = c["f_active"]
+    return {"length": lt, "velocity": v, "active_force": f_active, "force_length": fiso}
+
+
+def model_muscle_rates(model: Model, x: Mapping[str, np.ndarray], dt: float, *,
+                       fast_twitch_fraction: ArrayLike | None = None, curves: MuscleCurves | None = None,
+                       options: MetabolicsOptions = MetabolicsOptions()) -> MetabolicRates:
+    """Per-muscle metabolic rates (W) of a model's muscle samples (:data:`MUSCLE_INPUTS`),
+    rigid or compliant tendons alike (:func:`fibre_quantities`)."""
+    params = model.muscle_params
+    q = fibre_quantities(model, x, dt, curves)
+    ft = fast_twitch_fractions(params.names) if fast_twitch_fraction is None else fast_twitch_fraction
+    return umberger2003(x["ctrl"], x["act"], q["length"], q["velocity"], q["active_force"], q["force_length"],
                         params.optimal_fiber_length, params.mass, ft, options)
 
 

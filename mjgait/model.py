@@ -17,7 +17,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from . import muscles as _muscles
 from .errors import ModelError
+from .limits import limit_mask as _limit_mask
 
 SpecEdit = Callable[[mujoco.MjSpec], None]
 
@@ -71,13 +73,16 @@ def compile_spec(spec: mujoco.MjSpec, label: str = "model") -> mujoco.MjModel:
 
 @dataclass(frozen=True)
 class MuscleParams:
-    """Per-muscle parameters in actuator order (SI units)."""
+    """Per-muscle parameters in actuator order (SI units).  ``compliant`` marks the
+    compliant-tendon muscles (mjgait.muscles); MuJoCo muscles have no pennation here."""
 
     names: tuple[str, ...]
     max_isometric_force: np.ndarray  # F0, N
     optimal_fiber_length: np.ndarray  # L0, m
     tendon_slack_length: np.ndarray  # LTS, m
     mass: np.ndarray  # kg, from F0, L0, specific tension and density
+    compliant: np.ndarray | None = None  # bool per muscle: elastic tendon (state [a, l~])
+    pennation: np.ndarray | None = None  # rad at L0 (0 for MuJoCo muscles)
 
     @property
     def pcsa(self) -> np.ndarray:
@@ -128,6 +133,13 @@ class Model:
     source: Path | None = None
     edits: tuple[str, ...] = field(default=())
 
+    def __post_init__(self):
+        _muscles.ensure_native(self.mj)  # compliant muscles need their callbacks in this process
+
+    def __setstate__(self, state):  # unpickled in a worker process: the same guarantee
+        self.__dict__.update(state)
+        _muscles.ensure_native(self.mj)
+
     # ------------------------------------------------------------------ names
     def _names(self, objtype: mujoco.mjtObj, count: int) -> tuple[str, ...]:
         return tuple(mujoco.mj_id2name(self.mj, objtype, i) or "" for i in range(count))
@@ -142,17 +154,27 @@ class Model:
 
     @cached_property
     def muscle_ids(self) -> np.ndarray:
-        dyn = self.mj.actuator_dyntype
-        gain = self.mj.actuator_gaintype
-        return np.flatnonzero((dyn == int(mujoco.mjtDyn.mjDYN_MUSCLE)) & (gain == int(mujoco.mjtGain.mjGAIN_MUSCLE)))
+        """Actuators that are muscles: MuJoCo muscles and compliant-tendon muscles."""
+        return np.flatnonzero(_muscles.rigid_mask(self.mj) | _muscles.compliant_mask(self.mj))
+
+    @cached_property
+    def compliant_ids(self) -> np.ndarray:
+        """Actuators that are compliant-tendon muscles (state [a, l~])."""
+        return np.flatnonzero(_muscles.compliant_mask(self.mj))
 
     @cached_property
     def muscle_names(self) -> tuple[str, ...]:
         return tuple(self.actuator_names[i] for i in self.muscle_ids)
 
     @cached_property
+    def limit_ids(self) -> np.ndarray:
+        """Passive joint-limit actuators (mjgait.limits; no control)."""
+        return np.flatnonzero(_limit_mask(self.mj))
+
+    @cached_property
     def device_ids(self) -> np.ndarray:
-        return np.setdiff1d(np.arange(self.mj.nu), self.muscle_ids)
+        """Actuators that are neither muscles nor passive limits (exoskeletons, motors)."""
+        return np.setdiff1d(np.arange(self.mj.nu), np.concatenate([self.muscle_ids, self.limit_ids]))
 
     @cached_property
     def sensor_slices(self) -> dict[str, slice]:
@@ -215,25 +237,44 @@ class Model:
             return self.qpos_index(joint_or_actuator)
         if kind == "qvel":
             return self.nq + self.dof_index(joint_or_actuator)
-        if kind == "act":
-            adr = int(self.mj.actuator_actadr[self.actuator_id(joint_or_actuator)])
+        if kind in ("act", "fibre"):
+            i = self.actuator_id(joint_or_actuator)
+            adr = int(self.mj.actuator_actadr[i])
             if adr < 0:
                 raise ModelError(f"actuator '{joint_or_actuator}' has no activation state")
+            if kind == "fibre":
+                if i not in self.compliant_ids:
+                    raise ModelError(f"actuator '{joint_or_actuator}' has no fibre-length state")
+                adr += 1
             return self.nq + self.nv + adr
         raise ValueError(f"unknown state kind '{kind}'")
 
     @cached_property
     def state_labels(self) -> tuple[str, ...]:
-        """Readable labels of x: 'q:<joint>', 'v:<joint>', 'a:<actuator>'."""
+        """Readable labels of x: 'q:<joint>', 'v:<joint>', 'a:<actuator>' and, for
+        compliant-tendon muscles, 'l:<muscle>' (fibre length / L0)."""
         labels = [""] * self.nx
         for j, name in enumerate(self.joint_names):
             labels[int(self.mj.jnt_qposadr[j])] = f"q:{name}"
             labels[self.nq + int(self.mj.jnt_dofadr[j])] = f"v:{name}"
+        compliant = set(self.compliant_ids.tolist())
         for a, name in enumerate(self.actuator_names):
             adr = int(self.mj.actuator_actadr[a])
             if adr >= 0:
                 labels[self.nq + self.nv + adr] = f"a:{name}"
+                if a in compliant:
+                    labels[self.nq + self.nv + adr + 1] = f"l:{name}"
         return tuple(labels)
+
+    @cached_property
+    def fibre_indices(self) -> np.ndarray:
+        """Indices in x of the compliant muscles' fibre lengths (their 'l:' labels)."""
+        return np.array([i for i, lab in enumerate(self.state_labels) if lab.startswith("l:")], dtype=int)
+
+    @cached_property
+    def activation_indices(self) -> np.ndarray:
+        """Indices in x of every actuator activation state ('a:' labels)."""
+        return np.array([i for i, lab in enumerate(self.state_labels) if lab.startswith("a:")], dtype=int)
 
     def get_state(self, data: mujoco.MjData) -> np.ndarray:
         return np.concatenate([data.qpos, data.qvel, data.act])
@@ -275,14 +316,21 @@ class Model:
         ids = self.muscle_ids
         gain = self.mj.actuator_gainprm[ids]
         lr = self.mj.actuator_lengthrange[ids]
-        r0, r1 = gain[:, 0], gain[:, 1]
-        f0 = gain[:, 2].copy()
-        if np.any(f0 < 0):  # MuJoCo: negative force means scale / acc0
-            f0 = np.where(f0 < 0, gain[:, 3] / self.mj.actuator_acc0[ids], f0)
-        l0 = (lr[:, 1] - lr[:, 0]) / (r1 - r0)
-        lts = lr[:, 0] - r0 * l0
+        compliant = np.isin(ids, self.compliant_ids)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r0, r1 = gain[:, 0], gain[:, 1]
+            f0 = gain[:, 2].copy()
+            if np.any((f0 < 0) & ~compliant):  # MuJoCo: negative force means scale / acc0
+                f0 = np.where(f0 < 0, gain[:, 3] / self.mj.actuator_acc0[ids], f0)
+            l0 = (lr[:, 1] - lr[:, 0]) / (r1 - r0)
+            lts = lr[:, 0] - r0 * l0
+        # compliant muscles keep F0, L0, LTS, sin(alpha0) in gainprm[1:5]
+        f0 = np.where(compliant, gain[:, 1], f0)
+        l0 = np.where(compliant, gain[:, 2], l0)
+        lts = np.where(compliant, gain[:, 3], lts)
+        pennation = np.where(compliant, np.arcsin(np.clip(gain[:, 4], 0.0, 1.0)), 0.0)
         mass = MUSCLE_DENSITY * (f0 / SPECIFIC_TENSION) * l0
-        return MuscleParams(self.muscle_names, f0, l0, lts, mass)
+        return MuscleParams(self.muscle_names, f0, l0, lts, mass, compliant=compliant, pennation=pennation)
 
     @property
     def total_mass(self) -> float:

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from .errors import ConfigError, ModelError
-from .model import SpecEdit
+from .model import MUSCLE_GROUPS, SpecEdit
 
 # Tendon slack lengths (m) of the muscles the seed tuned to measured fibre lengths,
 # re-fitted to this model's (gait10dof18musc) muscle paths by
@@ -34,6 +34,34 @@ def set_slack_lengths(spec: mujoco.MjSpec, slack: dict[str, float]) -> None:
     missing = set(slack) - found
     if missing:
         raise ModelError(f"no muscles named {sorted(missing)} to set slack lengths on")
+
+
+def set_muscle_parameters(spec: mujoco.MjSpec, table: dict[str, tuple[float, ...]]) -> None:
+    """Set F0, L0 and LTS (muscle group -> (F0 N, L0 m, LTS m, ...), both sides) of MuJoCo
+    ``<muscle>`` actuators (a rigid tendon has no pennation: a fourth entry is ignored)."""
+    found = set()
+    for act in spec.actuators:
+        group = act.name.rsplit("_", 1)[0]
+        if group not in table or act.dyntype != mujoco.mjtDyn.mjDYN_MUSCLE:
+            continue
+        F0, L0, LTS = (float(v) for v in table[group][:3])
+        r0, r1 = act.gainprm[0], act.gainprm[1]
+        gain = list(act.gainprm)
+        gain[2] = F0
+        act.gainprm = gain
+        bias = list(act.biasprm)
+        bias[2] = F0
+        act.biasprm = bias
+        act.lengthrange = [LTS + r0 * L0, LTS + r1 * L0]
+        found.add(group)
+    missing = set(table) - found
+    if missing:
+        raise ModelError(f"no muscles named {sorted(missing)} to set parameters on")
+
+
+def set_osim_muscles(spec: mujoco.MjSpec) -> None:
+    """MuJoCo muscles with gait10dof18musc's F0, L0 and LTS (see OSIM_MUSCLES)."""
+    set_muscle_parameters(spec, OSIM_MUSCLES)
 
 
 def refit_slack_lengths(spec: mujoco.MjSpec) -> None:
@@ -91,9 +119,53 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
     return edit
 
 
+# ---------------------------------------------------------------- tendon compliance
+OSIM_MUSCLES = {
+    "ham": (2700.0, 0.123631, 0.369759, 0.0),
+    "bfsh": (804.0, 0.191445, 0.098489, 23.0),
+    "gmax": (1944.0, 0.170851, 0.079817, 0.0),
+    "il": (2342.0, 0.105173, 0.168276, 8.0),
+    "rf": (1169.0, 0.130462, 0.354766, 5.0),
+    "vas": (5000.0, 0.124679, 0.135166, 3.0),
+    "gas": (2500.0, 0.090129, 0.360515, 17.0),
+    "sol": (5137.0, 0.050289, 0.251444, 25.0),
+    "dor": (3000.0, 0.097913, 0.222801, 5.0),
+}
+"""F0 (N), optimal fibre length (m), tendon slack length (m) and pennation (deg) of the
+Millard muscles of OpenSim's gait10dof18musc (subject01), the model whose paths gait2d
+has: a muscle set made for these paths with compliant tendons."""
+LONG_TENDON_GROUPS = ("ham", "bfsh", "il", "rf", "vas", "gas", "sol", "dor")
+"""Muscles whose tendon slack length exceeds the optimal fibre length (Table S-1): all but GMAX."""
+
+
+def compliant_tendons(groups: tuple[str, ...] = LONG_TENDON_GROUPS, **options) -> SpecEdit:
+    """Elastic tendons for the listed muscle groups, both sides (mjgait.muscles.make_compliant;
+    ``options``: curves, vmax, damping, tendon_strain, pennation_deg)."""
+    from .muscles import make_compliant  # noqa: PLC0415
+
+    groups = tuple(groups)
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        make_compliant(spec, groups, **options)
+
+    extra = "".join(f"_{k}_{v:g}" if isinstance(v, float) else f"_{k}_{v}" for k, v in sorted(options.items())
+                    if isinstance(v, (float, str)))
+    edit.__name__ = "compliant_tendons_" + "_".join(groups) + extra
+    return edit
+
+
+def damped_limits(spec: mujoco.MjSpec) -> None:
+    """Passive joint limits with damping beyond the limits (mjgait.limits) instead of the
+    model's lossless dead-band springs."""
+    from .limits import damp_tendon_limits  # noqa: PLC0415
+
+    damp_tendon_limits(spec)
+
+
 # Named variants a user can select on the command line.
 GAIT_VARIANTS = {
-    "refit": (refit_slack_lengths,),
+    "compliant": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits),
+    "rigid": (refit_slack_lengths,),
     "table-s1": (),
 }
-DEFAULT_GAIT_VARIANT = "refit"
+DEFAULT_GAIT_VARIANT = "rigid"

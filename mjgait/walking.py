@@ -8,7 +8,6 @@ within bounds so the model picks its own stride frequency.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 
 import mujoco
@@ -25,7 +24,15 @@ from .reference import GaitCycle, periodic_interp
 
 DEFAULT_SPEED = 1.3  # m/s (seed ch. 2-3)
 DEFAULT_T_BOUNDS = (0.35, 0.85)  # half-cycle duration, s (stride frequency 0.59..1.43 Hz)
-MAX_TIMESTEP = 0.0045  # s, physics step within an interval at the typical half-cycle time
+STEPS_PER_HALF_CYCLE = 150
+"""Physics steps per half gait cycle (300 per stride) whatever the mesh: ~3.7 ms at the
+typical 0.55 s half cycle.  Fixing the physics resolution makes meshes differ only in
+their control resolution, so terms evaluated on the samples (jerk, GRF rates) mean the
+same thing on every mesh (at a fixed number of steps per interval instead, measured
+with J11: CoM-jerk terms grew from 0.067 to 0.089 to 0.26 when the step went from 5.4 to
+2.7 to 1.4 ms, and 25 and 50 intervals settled in different gaits)."""
+FIBRE_BOUNDS = (0.4, 1.8)  # normalised fibre length of compliant muscles (active curve spans 0.44..1.81)
+FIBRE_SCALE = 0.2  # its typical magnitude of change
 
 
 def state_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -46,12 +53,15 @@ def state_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
     lo[vy], hi[vy] = -2.0, 2.0
     act = slice(model.nq + model.nv, model.nx)
     lo[act], hi[act] = 0.0, 1.0
+    fib = model.fibre_indices  # compliant muscles: fibre length / L0 within the force-length curves
+    lo[fib], hi[fib] = FIBRE_BOUNDS
     return lo, hi
 
 
 def state_scale(model: Model) -> np.ndarray:
     """Typical magnitudes: 0.5 rad for joint angles, 5 rad/s for joint speeds, etc."""
     s = np.concatenate([np.full(model.nq, 0.5), np.full(model.nv, 5.0), np.full(model.na, 0.5)])
+    s[model.fibre_indices] = FIBRE_SCALE
     for name, q, v in (("pelvis_tx", 1.0, 1.0), ("pelvis_ty", 0.2, 0.5), ("pelvis_tilt", 0.2, 1.0)):
         s[model.qpos_index(name)] = q
         s[model.state_index("qvel", name)] = v
@@ -76,13 +86,13 @@ def sample_mirror(layout: SignalLayout) -> np.ndarray:
     return perm
 
 
-def substeps_for(n_intervals: int, speed: float = 1.3, max_timestep: float = MAX_TIMESTEP,
-                 full_stride: bool = False) -> int:
-    """Physics steps per interval so that dt <= max_timestep at the typical half-cycle
-    (or stride) time of this speed (dt scales with the optimised T; semi-implicit Euler's
-    error is first order in dt, ~0.1 of the state scale per interval at 4 ms)."""
-    span = half_cycle_time(speed) * (2.0 if full_stride else 1.0)
-    return max(1, math.ceil(span / n_intervals / max_timestep - 1e-9))
+def substeps_for(n_intervals: int, full_stride: bool = False) -> int:
+    """Physics steps per interval: :data:`STEPS_PER_HALF_CYCLE` per half cycle (twice that
+    per stride) spread over the intervals, rounded (at least 1)."""
+    if n_intervals < 1:
+        raise ConfigError(f"need at least one interval, got {n_intervals}")
+    steps = STEPS_PER_HALF_CYCLE * (2 if full_stride else 1)
+    return max(1, round(steps / n_intervals))
 
 
 def walking_problem(model: Model, cost: WeightedCost, *, speed: float = DEFAULT_SPEED,
@@ -103,7 +113,7 @@ def walking_problem(model: Model, cost: WeightedCost, *, speed: float = DEFAULT_
         raise ConfigError("walking needs at least 4 intervals")
     if T_bounds is None:
         T_bounds = DEFAULT_T_BOUNDS if symmetric else tuple(2.0 * t for t in DEFAULT_T_BOUNDS)
-    S = substeps or substeps_for(n_intervals, speed, full_stride=not symmetric)
+    S = substeps or substeps_for(n_intervals, full_stride=not symmetric)
     lo, hi = state_bounds(model)
     tx = model.qpos_index("pelvis_tx")
     x0_lo, x0_hi = lo.copy(), hi.copy()
@@ -124,6 +134,7 @@ def walking_problem(model: Model, cost: WeightedCost, *, speed: float = DEFAULT_
         terms.append((swing_contact, SwingContact()))
     ulo = np.where(np.isin(np.arange(model.nu), model.muscle_ids), 0.01, model.mj.actuator_ctrlrange[:, 0])
     uhi = model.mj.actuator_ctrlrange[:, 1].copy()
+    ulo[model.limit_ids] = uhi[model.limit_ids] = 0.0  # passive limits have no control
     return Problem(model=model, n_intervals=n_intervals, substeps=S, cost=WeightedCost(terms),
                    x_lower=lo, x_upper=hi, u_lower=ulo, u_upper=uhi, T_bounds=T_bounds,
                    periodicity=per, x0_lower=x0_lo, x0_upper=x0_hi,
@@ -195,10 +206,32 @@ def kinematic_guess(model: Model, n_intervals: int, angles: AngleFunction, *, sp
             heights = [min(data.geom_xpos[g][2] - model.mj.geom_size[g][0] for g in feet["r"] + feet["l"])]
         X[k, ty] = 1.0 - min(heights) - penetration
     X[:, model.state_index("qvel", "pelvis_ty")] = np.gradient(X[:, ty], T / N)
-    act = slice(model.nq + model.nv, model.nx)
-    X[:, act] = activation
+    X[:, model.activation_indices] = activation
+    X = equilibrate_fibres(model, X)
     U = np.full((N, model.nu), activation)
     return Guess(X=X, U=U, T=T)
+
+
+def equilibrate_fibres(model: Model, X: np.ndarray, only_missing: bool = False) -> np.ndarray:
+    """States (n, nx) with the compliant muscles' fibre lengths set to static equilibrium
+    at each state's posture and activation (all of them, or only the NaN ones)."""
+    ids = model.compliant_ids
+    X = np.array(X, dtype=float)
+    if not len(ids):
+        return X
+    from .muscles import equilibrium_fibre_lengths  # noqa: PLC0415
+
+    data = mujoco.MjData(model.mj)
+    lmt = np.empty((X.shape[0], len(ids)))
+    for k in range(X.shape[0]):
+        data.qpos[:] = X[k, :model.nq]
+        mujoco.mj_fwdPosition(model.mj, data)
+        lmt[k] = data.actuator_length[ids]
+    act = X[:, [model.state_index("act", model.actuator_names[i]) for i in ids]]
+    fib = [model.state_index("fibre", model.actuator_names[i]) for i in ids]
+    eq = equilibrium_fibre_lengths(model.mj, ids, lmt, np.nan_to_num(act, nan=0.05))
+    X[:, fib] = np.where(np.isnan(X[:, fib]), eq, X[:, fib]) if only_missing else eq
+    return X
 
 
 def parametric_guess(model: Model, n_intervals: int, *, speed: float = DEFAULT_SPEED, T: float = 0.55,
@@ -321,6 +354,8 @@ def stride_cycle(sol, model: Model, *, threshold_n: float = 20.0, muscles: bool 
     if muscles:
         for name in model.muscle_names:
             mean[f"act_{name}"] = full[:, cols[f"a:{name}"]]
+            if f"l:{name}" in cols:  # compliant tendon: the fibre length / L0
+                mean[f"fibre_{name}"] = full[:, cols[f"l:{name}"]]
     for i in model.device_ids:  # device controls and the joint torque they produce
         name = model.actuator_names[i]
         mean[f"ctrl_{name}"] = ctrl[:, i]
@@ -366,7 +401,7 @@ def pattern_tracking_problem(model: Model, n_intervals: int, *, speed: float = D
                              T_bounds: tuple[float, float] = DEFAULT_T_BOUNDS) -> Problem:
     """Track the built-in stride pattern's joint angles (SD 5 deg) with a small effort
     term: the first continuation step of a cold predictive solve."""
-    S = substeps or substeps_for(n_intervals, speed)
+    S = substeps or substeps_for(n_intervals)
     K = n_intervals * S
     phase = 0.5 * np.arange(K) / K
     targets, weights = {}, {}
@@ -402,20 +437,11 @@ def cost_of_transport(sol, model: Model) -> dict:
     """Metabolic cost of transport of a half-cycle solution (J/m/kg), after Umberger 2003
     (exact, non-smooth version; mjgait.metabolics), net of muscles and gross with a basal
     rate of 1.2 W/kg.  Needs the muscle length/velocity/force sensors of gait2d."""
-    from .metabolics import EXACT, MuscleCurves, basal_rate, mujoco_muscle_rates  # noqa: PLC0415
+    from .metabolics import EXACT, basal_rate, model_muscle_rates, sample_inputs  # noqa: PLC0415
 
     cols = {c: i for i, c in enumerate(sol.columns)}
-    names = model.muscle_names
-    try:
-        length = sol.samples[:, [cols[f"len_{m}"] for m in names]]
-        velocity = sol.samples[:, [cols[f"vel_{m}"] for m in names]]
-        force = sol.samples[:, [cols[f"frc_{m}"] for m in names]]
-    except KeyError as exc:
-        raise ConfigError(f"solution lacks muscle sensor {exc}; cannot compute the metabolic cost") from None
-    act = sol.samples[:, [cols[f"a:{m}"] for m in names]]
-    ctrl = np.repeat(sol.U[:, model.muscle_ids], sol.substeps, axis=0)
-    rates = mujoco_muscle_rates(length, velocity, force, ctrl, act, model.muscle_params,
-                                curves=MuscleCurves.from_model(model), options=EXACT).total
+    x, _ = sample_inputs(model, cols.__getitem__, sol.samples, sol.U, sol.substeps)
+    rates = model_muscle_rates(model, x, sol.dt, options=EXACT).total
     tx = model.qpos_index("pelvis_tx")
     distance = float(sol.X[-1, tx] - sol.X[0, tx])
     energy = float(np.sum(rates) * sol.dt)  # rectangle rule over the uniform samples
@@ -424,6 +450,24 @@ def cost_of_transport(sol, model: Model) -> dict:
     gross = (energy + basal_rate(mass) * sol.T) / (mass * distance)
     return {"cost_of_transport_net_j_per_m_kg": net, "cost_of_transport_gross_j_per_m_kg": gross,
             "metabolic_rate_w": energy / sol.T}
+
+
+def map_states(X: np.ndarray, source: Model | Sequence[str], target: Model) -> np.ndarray:
+    """States (n, nx of the source) mapped by label onto ``target``'s layout (``source``:
+    a model or its state labels): states the source lacks are 0, except compliant fibre
+    lengths, which start at static equilibrium (so a rigid-tendon gait can seed a
+    compliant-tendon model and back)."""
+    X = np.asarray(X, dtype=float)
+    labels = source.state_labels if isinstance(source, Model) else tuple(source)
+    if len(labels) != X.shape[1]:
+        raise ConfigError(f"{X.shape[1]} state columns but {len(labels)} labels")
+    Xt = np.zeros((X.shape[0], target.nx))
+    Xt[:, target.fibre_indices] = np.nan
+    index = {label: i for i, label in enumerate(labels)}
+    for i, label in enumerate(target.state_labels):
+        if label in index:
+            Xt[:, i] = X[:, index[label]]
+    return equilibrate_fibres(target, Xt, only_missing=True)
 
 
 def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
@@ -441,10 +485,7 @@ def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
         X = np.concatenate([sol.X, second])
         U = np.concatenate([sol.U, sol.U[:, mir.ctrl]])
         T = 2.0 * sol.T
-    Xt = np.zeros((X.shape[0], target.nx))
-    for i, label in enumerate(target.state_labels):
-        if label in source.state_labels:
-            Xt[:, i] = X[:, source.state_labels.index(label)]
+    Xt = map_states(X, source, target)
     Ut = np.zeros((U.shape[0], target.nu))
     for i, name in enumerate(target.actuator_names):
         if name in source.actuator_names:

@@ -19,7 +19,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_text, prepare_output_dir, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
-from ..variants import GAIT_VARIANTS, ankle_exoskeleton
+from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS, ankle_exoskeleton
 from ..walking import cost_of_transport, full_stride_guess, gait_measures, stride_cycle, walking_problem
 from .walking import WalkingJob, predict
 
@@ -28,7 +28,7 @@ SEED_REDUCTION_PCT = {"uni-1": 16.0, "uni-2": 45.0, "bi-1": 21.0, "bi-2": 52.0}
 
 
 def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 1.3,
-                    weights=SEED_J11_WEIGHTS, variant: str = "refit", max_iter: int = 1500, stream=None) -> dict:
+                    weights=SEED_J11_WEIGHTS, variant: str = DEFAULT_GAIT_VARIANT, max_iter: int = 1500, stream=None) -> dict:
     stream = stream or sys.stdout
     unknown = [c for c in cases if c not in CASES]
     if unknown:

@@ -31,6 +31,7 @@ from ..walking import (
     gait_measures,
     half_cycle_time,
     is_full_stride,
+    map_states,
     stride_cycle,
     stride_time,
     tracking_targets,
@@ -77,12 +78,46 @@ def _solution_path(path: Path) -> Path:
 
 
 def load_guess(path: Path, model: Model, n_intervals: int) -> Guess:
+    """A solution file as a start on ``n_intervals``; a solution of the same model with
+    its multipliers, one of the other tendon variant (same joints and actuators) mapped
+    by state label (fibre lengths from static equilibrium, no multipliers)."""
     sol = Solution.load(_solution_path(path))
-    if sol.X.shape[1] != model.nx or sol.U.shape[1] != model.nu:
-        raise ConfigError(f"guess {path} belongs to another model (nx {sol.X.shape[1]}, nu {sol.U.shape[1]})")
-    guess = sol.as_guess(with_multipliers=True).resampled(n_intervals)
+    labels = tuple(sol.columns[:sol.X.shape[1]])
+    same = sol.X.shape[1] == model.nx and labels == model.state_labels and sol.U.shape[1] == model.nu
+    known = {lab for lab in model.state_labels if not lab.startswith("l:")}
+    U = map_controls(sol.U, sol.meta.get("actuators"), model)
+    if U is None or not (same or known <= set(labels)):
+        raise ConfigError(f"guess {path} belongs to another model (nx {sol.X.shape[1]}, nu {sol.U.shape[1]}; "
+                          f"this model has nx {model.nx}, nu {model.nu})")
+    if same:
+        guess = sol.as_guess(with_multipliers=True).resampled(n_intervals)
+    else:
+        guess = Guess(X=map_states(sol.X, labels, model), U=U, T=float(sol.T)).resampled(n_intervals)
     guess.check(model, n_intervals)
     return guess
+
+
+def map_controls(U: np.ndarray, actuators, model: Model) -> np.ndarray | None:
+    """Controls (N, nu of the source) onto ``model``'s actuators: by name when the source
+    named them, else in order over the model's actuators that have a control (passive
+    limits have none); None when they cannot correspond."""
+    out = np.zeros((U.shape[0], model.nu))
+    if actuators is not None:
+        index = {name: i for i, name in enumerate(actuators)}
+        if len(actuators) != U.shape[1] or not all(model.actuator_names[i] in index
+                                                   for i in np.concatenate([model.muscle_ids, model.device_ids])):
+            return None
+        for i, name in enumerate(model.actuator_names):
+            if name in index:
+                out[:, i] = U[:, index[name]]
+        return out
+    controlled = np.setdiff1d(np.arange(model.nu), model.limit_ids)
+    if U.shape[1] == model.nu:
+        return U.copy()
+    if U.shape[1] != len(controlled):
+        return None
+    out[:, controlled] = U
+    return out
 
 
 def read_reference(path: Path | None, model: Model) -> GaitCycle | None:
@@ -123,9 +158,9 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     if reference is not None:
         summary.update(quality(cycle, reference))
         summary["reference"] = str(job.reference)
-    sol.meta.update({"speed_m_s": job.speed, "model_variant": job.variant})
+    sol.meta.update({"speed_m_s": job.speed, "model_variant": job.variant, "actuators": list(model.actuator_names)})
     sol.save(out / "solution.npz")
-    acts = {k: v for k, v in cycle.mean.items() if k.startswith("act_")}
+    acts = {k: v for k, v in cycle.mean.items() if k.startswith(("act_", "fibre_"))}
     write_gait_csv(cycle, out / "gait_cycle.csv", extra=acts)
     t, full = sol.full_period(1 if is_full_stride(sol) else 2)
     coords = {name: full[:, sol.columns.index(f"q:{name}")] for name in model.joint_names}
@@ -141,40 +176,53 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     return summary
 
 
-COARSE_INTERVALS = 15
-"""Mesh of the cold start's first predictive solve.  On finer meshes the solve from the
-tracked stride pattern can settle in a worse local optimum (measured at 25 intervals, J11
-seed weights: straight-ish swing knee, 20 deg, J 0.730) than the coarse solution refined
-(swing knee 53 deg, J 0.581 in scripts/bench_lower_level.py)."""
+MESHES = (15, 25, 50, 100)
+"""The cold start's meshes.  The built-in pattern is tracked and the predictive problem
+first solved on the coarsest; each finer mesh up to the requested one starts from the
+previous one's solution (continuation), so the 25- and 50-interval answers are the same
+optimum resolved twice rather than two independent searches (measured on landed main:
+started separately they settled in different gaits, hip range 50 vs 74 deg)."""
 
 
 COARSE_OPTIONS = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
-"""The coarse solve only seeds the fine one, so its noisy tail is cut short."""
+"""The pattern tracking and the intermediate meshes only seed the next stage, so their
+noisy tail is cut short (compliant model, 15 intervals: tracking 74 instead of 102
+iterations, the predictive solve after it 98 instead of 176, same J to 1e-3)."""
+
+
+def mesh_ladder(n_intervals: int) -> list[int]:
+    """The meshes a cold solve goes through: MESHES below ``n_intervals``, then it."""
+    return [n for n in MESHES if n < n_intervals] + [n_intervals]
 
 
 def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
-    """The built-in start: track the stride pattern, solve the predictive problem on the
-    coarse mesh, and hand its (resampled) solution to the requested mesh."""
-    n0 = min(job.n_intervals, COARSE_INTERVALS)
-    stages = 2 if n0 == job.n_intervals else 3
+    """The built-in start: track the stride pattern on the coarsest mesh, then solve the
+    predictive problem on every mesh of :func:`mesh_ladder` but the last, each from the
+    previous; returns the start for the requested mesh."""
+    meshes = mesh_ladder(job.n_intervals)
+    stages = len(meshes) + 1
+    n0 = meshes[0]
     print(f"stage 1/{stages}: tracking the built-in stride pattern ({n0} intervals)", file=stream, flush=True)
     g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
-                      options={"max_iter": min(400, job.max_iter)})  # every stage obeys --max-iter
+                      options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # every stage obeys --max-iter
     extra["guess"] = "built-in stride pattern, tracked"
     extra["guess_stage"] = {"success": g.success, "iterations": g.iterations, "wall_s": g.wall_s}
     guess = g.as_guess()
-    if stages == 3:
-        print(f"stage 2/3: predictive solve on the coarse mesh ({n0} intervals)", file=stream, flush=True)
-        prob0 = walking_problem(model, cost, speed=job.speed, n_intervals=n0, name="predictive, coarse mesh")
-        s0 = solve(prob0, guess, warm=True, nthread=job.nthread, print_every=job.print_every,
-                   options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
-                   meta={"stage": "coarse mesh"})
-        extra["coarse_stage"] = {"success": s0.success, "iterations": s0.iterations, "wall_s": s0.wall_s,
-                                 "n_intervals": n0, "cost": s0.cost}
-        extra["guess"] = f"built-in stride pattern, tracked, predictive on {n0} intervals, refined"
-        guess = s0.as_guess().resampled(job.n_intervals)
+    extra["mesh_stages"] = []
+    for k, n in enumerate(meshes[:-1]):
+        print(f"stage {k + 2}/{stages}: predictive solve on {n} intervals", file=stream, flush=True)
+        prob = walking_problem(model, cost, speed=job.speed, n_intervals=n, name=f"predictive, {n} intervals")
+        s = solve(prob, guess.resampled(n), warm=True, nthread=job.nthread, print_every=job.print_every,
+                  options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
+                  meta={"stage": f"mesh {n}"})
+        extra["mesh_stages"].append({"n_intervals": n, "success": s.success, "iterations": s.iterations,
+                                     "wall_s": s.wall_s, "cost": s.cost})
+        guess = s.as_guess()
+    if len(meshes) > 1:
+        extra["guess"] = "built-in stride pattern, tracked, then predictive on " + ", ".join(
+            f"{n}" for n in meshes[:-1]) + " intervals"
     print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
-    return guess
+    return guess.resampled(job.n_intervals)
 
 
 def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=None) -> tuple[Solution, dict]:
@@ -219,7 +267,7 @@ def track(job: WalkingJob, *, weight: float = DEFAULT_TRACKING_WEIGHT, track_grf
     reference = read_reference(job.reference, model)
     from ..walking import substeps_for  # noqa: PLC0415
 
-    S = job.substeps or substeps_for(job.n_intervals, job.speed)
+    S = job.substeps or substeps_for(job.n_intervals)
     targets, w = tracking_targets(reference, model, job.n_intervals * S, metrics.GROUP_SD, grf=track_grf)
     cost = WeightedCost([(1.0, Effort(exponent=3.0, scale=1.0)), (weight, Track(targets, weights=w))])
     t0 = time.perf_counter()

@@ -1,0 +1,536 @@
+"""Native (numba-compiled) code of the compliant-tendon muscle.
+
+MuJoCo calls ``act_dyn`` and ``act_bias`` from inside ``mj_step`` for actuators of
+dynamics/bias type *user*, through its global callbacks ``mjcb_act_dyn`` and
+``mjcb_act_bias``.  Both are numba ``cfunc``\\ s: native functions that need no GIL, so
+``mujoco.rollout`` threads and ``mjd_transitionFD`` run them at full speed.  Everything
+else here is the same arithmetic for whole arrays, called from Python (equilibrium
+fibre lengths, fibre states for the metabolic model), so the step and the reports share
+one implementation.
+
+Reading ``mjModel``/``mjData`` fields from a native function needs their byte offsets
+inside the structs.  They are found at import, for the MuJoCo build that is loaded: the
+pointer fields are contiguous in both structs (their order comes from
+``mujoco.introspect``), and the one layout whose predicted pointer values equal the
+arrays the Python bindings expose is taken; the timestep is found by its value.  Any
+ambiguity raises an error instead of guessing.
+
+The muscle (per actuator; parameters in ``gainprm``/``dynprm``, see
+``mjgait.muscles``): state ``act = [a, l~]`` (activation, fibre length / L0), input the
+excitation u (``ctrl``), the MTU length and velocity.  With constant fibre thickness
+h = sin(alpha0), cos(alpha) = sqrt(1 - (h/l~)^2), the tendon strain is
+eps = (l_MTU - L0 sqrt(l~^2 - h^2)) / LTS - 1, and with e0 the strain at F0 (the curve is
+OpenSim's, whose e0 is 0.049, stretched along its strain axis)
+
+    force on the skeleton   F = F0 f_T(0.049 eps / e0)         (a function of the state)
+    activation              da/dt = MuJoCo's muscle dynamics of (u, a)
+    fibre velocity          v~ solves (a f_L(l') f_V(v~) + f_P(l') + beta v~) cos(alpha(l'))
+                                      = f_T(eps(l_MTU, l')),   l' = l~ + dt vmax v~
+
+i.e. Millard et al. (2013)'s damped equilibrium, taken at the end of the step
+(semi-implicit: the fibre-tendon time constant is far below the step at low activation),
+and dl~/dt = vmax v~.  v~ is in units of vmax (+ = lengthening).  The fibre curves are
+OpenSim's Millard 2012 curves, or MuJoCo's own muscle curves for comparisons (``biasprm``).
+
+The tendon force acts on the skeleton explicitly (MuJoCo's implicit integrators do not
+see the derivatives of user actuators), which is stable because the fibre's damping is in
+series with the elastic tendon.  A rigid-tendon Millard muscle would put the steep
+force-velocity damping (5 F0 / (L0 vmax) at full activation) on the skeleton explicitly,
+which diverged at walking's 2-5 ms steps (tried: the pattern-tracking stage failed), so
+there is none: MuJoCo's ``<muscle>``, whose velocity derivative the implicit integrators
+do use, is the rigid-tendon model.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+from importlib import resources
+
+import mujoco
+import mujoco.introspect.structs as _structs
+import numpy as np
+from llvmlite import ir
+from numba import carray, cfunc, njit, types
+from numba.core.extending import intrinsic
+
+MARKER = 7091.0
+"""``dynprm[9]`` of an mjgait compliant muscle (how the callbacks recognise their actuators)."""
+LIMIT = 7092.0
+"""``dynprm[9]`` of an mjgait passive joint limit (a stateless actuator on one joint)."""
+NDYN = 10  # mjNDYN
+NGAIN = 10  # mjNGAIN
+L_MIN = 0.1  # floor of the fibre length projected on the tendon, in L0 (keeps cos(alpha) > 0)
+
+
+# ---------------------------------------------------------------- curves
+def _load_curves():
+    text = resources.files("mjgait").joinpath("data/millard2012_curves.json").read_text()
+    data = json.loads(text)["curves"]
+    out = {}
+    for name, c in data.items():
+        y = np.asarray(c["y"], dtype=np.float64)
+        out[name] = (float(c["x0"]), (len(y) - 1) / (float(c["x1"]) - float(c["x0"])), y,
+                     np.asarray(c["dy"], dtype=np.float64))
+    return out
+
+
+_C = _load_curves()
+TX0, TINV, TY, TDY = _C["tendon"]
+AX0, AINV, AY, ADY = _C["active"]
+VX0, VINV, VY, VDY = _C["velocity"]
+PX0, PINV, PY, PDY = _C["passive"]
+
+
+@njit(inline="always")
+def _hermite(x, x0, inv, y, dy):
+    """Cubic Hermite interpolation of a uniform table: value and slope (linear beyond)."""
+    n = y.shape[0]
+    t = (x - x0) * inv
+    if t <= 0.0:
+        return y[0] + dy[0] * (x - x0), dy[0]
+    if t >= n - 1:
+        return y[n - 1] + dy[n - 1] * (x - x0 - (n - 1) / inv), dy[n - 1]
+    i = int(t)
+    s = t - i
+    h = 1.0 / inv
+    y0, y1, m0, m1 = y[i], y[i + 1], dy[i] * h, dy[i + 1] * h
+    s2 = s * s
+    s3 = s2 * s
+    f = (2.0 * s3 - 3.0 * s2 + 1.0) * y0 + (s3 - 2.0 * s2 + s) * m0 + (3.0 * s2 - 2.0 * s3) * y1 + (s3 - s2) * m1
+    df = ((6.0 * s2 - 6.0 * s) * y0 + (3.0 * s2 - 4.0 * s + 1.0) * m0 + (6.0 * s - 6.0 * s2) * y1
+          + (3.0 * s2 - 2.0 * s) * m1) * inv
+    return f, df
+
+
+@njit(inline="always")
+def tendon_curve(strain):
+    return _hermite(strain, TX0, TINV, TY, TDY)
+
+
+# Fibre curves: ``shape = (kind, lmin, lmax, fpmax, fvmax, passive_lmax)`` from biasprm[0:6].
+# kind 0: OpenSim's Millard 2012 curves (the tables; the other entries unused).  kind 1:
+# MuJoCo's own <muscle> curves with those parameters (mju_muscleGain/mju_muscleBias), so
+# that tendon compliance can be compared with MuJoCo's rigid-tendon muscle curve for curve.
+MILLARD = 0.0
+MUJOCO = 1.0
+
+
+@njit(inline="always")
+def _mujoco_active(x, lmin, lmax):
+    """MuJoCo's force-length curve (piecewise quadratic, C1) and its slope."""
+    if x <= lmin or x >= lmax:
+        return 0.0, 0.0
+    a = 0.5 * (lmin + 1.0)
+    b = 0.5 * (1.0 + lmax)
+    if x <= a:
+        w = a - lmin
+        y = (x - lmin) / w
+        return 0.5 * y * y, y / w
+    if x <= 1.0:
+        w = 1.0 - a
+        y = (1.0 - x) / w
+        return 1.0 - 0.5 * y * y, y / w
+    if x <= b:
+        w = b - 1.0
+        y = (x - 1.0) / w
+        return 1.0 - 0.5 * y * y, -y / w
+    w = lmax - b
+    y = (lmax - x) / w
+    return 0.5 * y * y, -y / w
+
+
+@njit(inline="always")
+def _mujoco_velocity(v, fvmax):
+    y = fvmax - 1.0
+    if v <= -1.0:
+        return 0.0, 0.0
+    if v <= 0.0:
+        return (v + 1.0) * (v + 1.0), 2.0 * (v + 1.0)
+    if v <= y:
+        return fvmax - (y - v) * (y - v) / y, 2.0 * (y - v) / y
+    return fvmax, 0.0
+
+
+@njit(inline="always")
+def _mujoco_passive(x, fpmax, plmax):
+    b = 0.5 * (1.0 + plmax)
+    if x <= 1.0:
+        return 0.0, 0.0
+    if x <= b:
+        y = (x - 1.0) / (b - 1.0)
+        return fpmax * 0.5 * y * y, fpmax * y / (b - 1.0)
+    y = (x - b) / (b - 1.0)
+    return fpmax * (0.5 + y), fpmax / (b - 1.0)
+
+
+@njit(inline="always")
+def active_curve(lt, shape):
+    if shape[0] == MUJOCO:
+        return _mujoco_active(lt, shape[1], shape[2])
+    return _hermite(lt, AX0, AINV, AY, ADY)
+
+
+@njit(inline="always")
+def velocity_curve(vt, shape):
+    if shape[0] == MUJOCO:
+        return _mujoco_velocity(vt, shape[4])
+    return _hermite(vt, VX0, VINV, VY, VDY)
+
+
+@njit(inline="always")
+def passive_curve(lt, shape):
+    if shape[0] == MUJOCO:
+        return _mujoco_passive(lt, shape[3], shape[5])
+    return _hermite(lt, PX0, PINV, PY, PDY)
+
+
+# ---------------------------------------------------------------- the muscle
+@njit(inline="always")
+def _along(lt, h):
+    """Fibre length projected on the tendon (in L0) and cos(alpha), floored at L_MIN
+    (also for a state that is not yet set, e.g. zeros while MuJoCo compiles a model)."""
+    p2 = lt * lt - h * h
+    if p2 < L_MIN * L_MIN:
+        p2 = L_MIN * L_MIN
+        lt = math.sqrt(p2 + h * h)
+    p = math.sqrt(p2)
+    return p, p / lt
+
+
+STRAIN_AT_F0 = 0.049  # the tabulated tendon curve's strain at F0
+
+
+@njit(inline="always")
+def tendon_force(lmt, lt, L0, LTS, h, e0):
+    """Normalised tendon force f_T and its derivative with respect to l~; ``e0`` is the
+    tendon's strain at F0 (the curve is stretched along the strain axis)."""
+    p, c = _along(lt, h)
+    q = STRAIN_AT_F0 / e0
+    ft, dft = tendon_curve(q * ((lmt - L0 * p) / LTS - 1.0))
+    return ft, -q * dft * (L0 / LTS) / c
+
+
+@njit(inline="always")
+def _residual(a, lp, vt, lmt, L0, LTS, h, beta, k, e0, shape):
+    """Equilibrium residual at end length lp and its derivative with respect to v~."""
+    p, c = _along(lp, h)
+    dc = (h * h / (lp * lp * lp)) / c
+    fl, dfl = active_curve(lp, shape)
+    fp, dfp = passive_curve(lp, shape)
+    fv, dfv = velocity_curve(vt, shape)
+    ft, dft = tendon_force(lmt, lp, L0, LTS, h, e0)
+    fib = a * fl * fv + fp + beta * vt
+    r = fib * c - ft
+    dr = k * ((a * dfl * fv + dfp) * c + fib * dc - dft) + (a * fl * dfv + beta) * c
+    return r, dr
+
+
+@njit(inline="always")
+def fibre_velocity(a, lt, lmt, vmt, L0, LTS, h, vmax, beta, e0, shape, dt):
+    """Normalised fibre velocity v~ of one step (bracketed Newton; see the module doc)."""
+    if a < 0.0:
+        a = 0.0
+    elif a > 1.0:
+        a = 1.0
+    k = dt * vmax
+    lo = -10.0
+    hi = 10.0
+    if k > 0.0:
+        floor = (h + 0.02 - lt) / k  # keep the end length above the thickness
+        if floor > lo:
+            lo = floor
+    if lo >= hi:
+        return lo
+    # start: the fibre takes the whole MTU velocity (the tendon force changes little)
+    vt = vmt / (L0 * vmax)
+    if vt <= lo or vt >= hi:
+        vt = 0.5 * (lo + hi)
+    for _ in range(60):
+        r, dr = _residual(a, lt + k * vt, vt, lmt, L0, LTS, h, beta, k, e0, shape)
+        if r > 0.0:
+            hi = vt
+        else:
+            lo = vt
+        step = r / dr if dr > 0.0 else 0.0
+        nxt = vt - step
+        if not (lo < nxt < hi) or dr <= 0.0:
+            nxt = 0.5 * (lo + hi)
+        if abs(nxt - vt) < 1e-13 or hi - lo < 1e-13:
+            return nxt
+        vt = nxt
+    return vt
+
+
+@njit(inline="always")
+def activation_rate(u, a, tau_act, tau_deact, tausmooth):
+    """MuJoCo's muscle activation dynamics (mju_muscleDynamics), prm (tau_act, tau_deact, smooth)."""
+    uc = min(max(u, 0.0), 1.0)
+    ac = min(max(a, 0.0), 1.0)
+    ta = tau_act * (0.5 + 1.5 * ac)
+    td = tau_deact / (0.5 + 1.5 * ac)
+    du = uc - a
+    if tausmooth < 1e-10:
+        tau = ta if du > 0.0 else td
+    else:
+        x = du / tausmooth + 0.5
+        if x <= 0.0:
+            s = 0.0
+        elif x >= 1.0:
+            s = 1.0
+        else:
+            s = x * x * x * (3.0 * x * (2.0 * x - 5.0) + 10.0)
+        tau = td + (ta - td) * s
+    return du / max(1e-10, tau)
+
+
+@njit(inline="always")
+def equilibrium_length(a, lmt, L0, LTS, h, e0, shape):
+    """Static fibre length (v~ = 0) by bisection: (a f_L + f_P) cos(alpha) = f_T."""
+    a = min(max(a, 0.0), 1.0)
+    lo = h + 0.02
+    hi = 3.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        _, c = _along(mid, h)
+        fl, _ = active_curve(mid, shape)
+        fp, _ = passive_curve(mid, shape)
+        ft, _ = tendon_force(lmt, mid, L0, LTS, h, e0)
+        if (a * fl + fp) * c - ft > 0.0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-14:
+            break
+    return 0.5 * (lo + hi)
+
+
+# ---------------------------------------------------------------- batches (for Python)
+@njit(cache=False)
+def fibre_states(a, lt, lmt, vmt, dt, L0, LTS, h, vmax, beta, e0, shapes):
+    """Arrays (n,) in (``shapes`` (n, 6)), per element: end length l', v~, f_L(l'), f_V(v~),
+    f_P(l'), cos(alpha(l'))."""
+    n = a.shape[0]
+    out = np.empty((6, n))
+    for i in range(n):
+        sh = (shapes[i, 0], shapes[i, 1], shapes[i, 2], shapes[i, 3], shapes[i, 4], shapes[i, 5])
+        vt = fibre_velocity(a[i], lt[i], lmt[i], vmt[i], L0[i], LTS[i], h[i], vmax[i], beta[i], e0[i], sh, dt)
+        lp = lt[i] + dt * vmax[i] * vt
+        _, c = _along(lp, h[i])
+        out[0, i] = lp
+        out[1, i] = vt
+        out[2, i] = active_curve(lp, sh)[0]
+        out[3, i] = velocity_curve(vt, sh)[0]
+        out[4, i] = passive_curve(lp, sh)[0]
+        out[5, i] = c
+    return out
+
+
+@njit(cache=False)
+def equilibrium_lengths(a, lmt, L0, LTS, h, e0, shapes):
+    n = a.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        sh = (shapes[i, 0], shapes[i, 1], shapes[i, 2], shapes[i, 3], shapes[i, 4], shapes[i, 5])
+        out[i] = equilibrium_length(a[i], lmt[i], L0[i], LTS[i], h[i], e0[i], sh)
+    return out
+
+
+@njit(cache=False)
+def tendon_forces(lmt, lt, L0, LTS, h, e0):
+    n = lmt.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = tendon_force(lmt[i], lt[i], L0[i], LTS[i], h[i], e0[i])[0]
+    return out
+
+
+@njit(cache=False)
+def curve_values(which, x, shape):
+    """0 tendon, 1 active, 2 velocity, 3 passive: values and slopes at x (n,)."""
+    n = x.shape[0]
+    out = np.empty((2, n))
+    for i in range(n):
+        if which == 0:
+            f, d = tendon_curve(x[i])
+        elif which == 1:
+            f, d = active_curve(x[i], shape)
+        elif which == 2:
+            f, d = velocity_curve(x[i], shape)
+        else:
+            f, d = passive_curve(x[i], shape)
+        out[0, i] = f
+        out[1, i] = d
+    return out
+
+
+# ---------------------------------------------------------------- struct offsets
+_PROBE = """<mujoco><option timestep="0.00123456789012345"/>
+<worldbody><site name="o" pos="0 0 1"/><body><joint type="slide"/><geom size=".1"/><site name="s"/></body>
+</worldbody><tendon><spatial name="t"><site site="o"/><site site="s"/></spatial></tendon>
+<actuator><general name="a" tendon="t" dyntype="filter" biastype="affine" gainprm="1"/></actuator>
+<sensor><actuatorpos actuator="a"/></sensor></mujoco>"""
+
+_MODEL_FIELDS = ("actuator_dyntype", "actuator_actadr", "actuator_dynprm", "actuator_gainprm", "actuator_biasprm")
+_DATA_FIELDS = ("act", "ctrl", "act_dot", "actuator_length", "actuator_velocity")
+
+
+def _words(address: int, nbytes: int) -> np.ndarray:
+    return np.ctypeslib.as_array((ctypes.c_uint64 * (nbytes // 8)).from_address(address))
+
+
+def _pointer_offsets(struct: str, obj, names) -> dict[str, int]:
+    fields = _structs.STRUCTS[struct].fields
+    index = {f.name: i for i, f in enumerate(fields)}
+    first = index["buffer"]
+    if any(type(f.type).__name__ != "PointerType" for f in fields[first:index[names[-1]] + 1]):
+        raise RuntimeError(f"{struct}: pointer fields are not contiguous in this MuJoCo build")
+    span = 8 * (max(index[n] for n in names) + 1) + (1 << 20)
+    words = _words(obj._address, span)
+    found = {n: set((np.flatnonzero(words == np.uint64(getattr(obj, n).ctypes.data)) * 8).tolist())
+             for n in names}
+    bases = [c - 8 * index[names[0]] for c in found[names[0]]
+             if all(c - 8 * index[names[0]] + 8 * index[n] in found[n] for n in names)]
+    if len(bases) != 1:
+        raise RuntimeError(f"cannot locate {struct} fields in memory ({len(bases)} candidate layouts)")
+    return {n: bases[0] + 8 * index[n] for n in names}
+
+
+def _offsets() -> tuple[dict[str, int], dict[str, int]]:
+    m = mujoco.MjModel.from_xml_string(_PROBE)
+    d = mujoco.MjData(m)
+    model = _pointer_offsets("mjModel", m, _MODEL_FIELDS)
+    data = _pointer_offsets("mjData", d, _DATA_FIELDS)
+    head = min(model.values())  # mjOption lies before the pointer block
+    doubles = np.ctypeslib.as_array((ctypes.c_double * (head // 8)).from_address(m._address))
+    hits = np.flatnonzero(doubles == m.opt.timestep)
+    if len(hits) != 1:
+        raise RuntimeError("cannot locate mjModel.opt.timestep in memory")
+    model["timestep"] = int(hits[0]) * 8
+    return model, data
+
+
+_MO, _DO = _offsets()
+O_DYNPRM, O_GAINPRM, O_BIASPRM, O_ACTADR, O_TIMESTEP = (
+    _MO["actuator_dynprm"], _MO["actuator_gainprm"], _MO["actuator_biasprm"], _MO["actuator_actadr"], _MO["timestep"])
+NBIAS = 10  # mjNBIAS
+O_ACT, O_CTRL, O_ACTDOT, O_LEN, O_VEL = (_DO["act"], _DO["ctrl"], _DO["act_dot"], _DO["actuator_length"],
+                                         _DO["actuator_velocity"])
+
+
+@intrinsic
+def _address(typingctx, ptr):
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], ir.IntType(64))
+    return types.int64(ptr), codegen
+
+
+@intrinsic
+def _as_double_ptr(typingctx, addr):
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
+    return types.CPointer(types.float64)(types.int64), codegen
+
+
+@intrinsic
+def _as_int_ptr(typingctx, addr):
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.IntType(32)))
+    return types.CPointer(types.int32)(types.int64), codegen
+
+
+@intrinsic
+def _as_word_ptr(typingctx, addr):
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.IntType(64)))
+    return types.CPointer(types.int64)(types.int64), codegen
+
+
+@njit(inline="always")
+def _doubles(base, offset, n):
+    """The mjtNum array whose pointer sits at ``base + offset``."""
+    return carray(_as_double_ptr(carray(_as_word_ptr(base + offset), (1,))[0]), (n,))
+
+
+@njit(inline="always")
+def _ints(base, offset, n):
+    return carray(_as_int_ptr(carray(_as_word_ptr(base + offset), (1,))[0]), (n,))
+
+
+_SIGNATURE = types.float64(types.voidptr, types.voidptr, types.int32)
+
+
+@cfunc(_SIGNATURE, nopython=True, error_model="numpy")
+def act_dyn(m, d, i):
+    """mjcb_act_dyn: writes act_dot of both states of a compliant muscle (actdim 2)."""
+    mb = _address(m)
+    db = _address(d)
+    dyn = _doubles(mb, O_DYNPRM, (i + 1) * NDYN)
+    p = i * NDYN
+    if dyn[p + 9] != MARKER:
+        return 0.0
+    gain = _doubles(mb, O_GAINPRM, (i + 1) * NGAIN)
+    g = i * NGAIN
+    j = _ints(mb, O_ACTADR, i + 1)[i]
+    u = _doubles(db, O_CTRL, i + 1)[i]
+    act = _doubles(db, O_ACT, j + 2)
+    act_dot = _doubles(db, O_ACTDOT, j + 2)
+    lmt = _doubles(db, O_LEN, i + 1)[i]
+    vmt = _doubles(db, O_VEL, i + 1)[i]
+    dt = carray(_as_double_ptr(mb + O_TIMESTEP), (1,))[0]
+    bias = _doubles(mb, O_BIASPRM, (i + 1) * NBIAS)
+    b = i * NBIAS
+    shape = (bias[b], bias[b + 1], bias[b + 2], bias[b + 3], bias[b + 4], bias[b + 5])
+    vmax = gain[g + 5]
+    act_dot[j] = activation_rate(u, act[j], dyn[p], dyn[p + 1], dyn[p + 2])
+    act_dot[j + 1] = vmax * fibre_velocity(act[j], act[j + 1], lmt, vmt, gain[g + 2], gain[g + 3],
+                                           gain[g + 4], vmax, gain[g + 6], gain[g + 7], shape, dt)
+    return 0.0
+
+
+@njit(inline="always")
+def limit_moment(q, qdot, lo, hi, k_lo, k_hi, damping, width):
+    """Passive joint-limit moment: smooth one-sided springs beyond [lo, hi] (softplus onset
+    of ``width`` rad) with damping that acts only beyond the limits (logistic weight)."""
+    zl = (lo - q) / width
+    zh = (q - hi) / width
+    # softplus and logistic, overflow-safe
+    sp_l = width * (max(zl, 0.0) + math.log1p(math.exp(-abs(zl))))
+    sp_h = width * (max(zh, 0.0) + math.log1p(math.exp(-abs(zh))))
+    w_l = 0.5 * (1.0 + math.tanh(0.5 * zl))
+    w_h = 0.5 * (1.0 + math.tanh(0.5 * zh))
+    return k_lo * sp_l - k_hi * sp_h - damping * qdot * (w_l + w_h)
+
+
+@cfunc(_SIGNATURE, nopython=True, error_model="numpy")
+def act_bias(m, d, i):
+    """mjcb_act_bias: the tendon force of a compliant muscle (negative: it pulls), or the
+    moment of a passive joint limit."""
+    mb = _address(m)
+    db = _address(d)
+    dyn = _doubles(mb, O_DYNPRM, (i + 1) * NDYN)
+    kind = dyn[i * NDYN + 9]
+    if kind != MARKER and kind != LIMIT:
+        return 0.0
+    gain = _doubles(mb, O_GAINPRM, (i + 1) * NGAIN)
+    g = i * NGAIN
+    if kind == LIMIT:
+        q = _doubles(db, O_LEN, i + 1)[i]
+        qdot = _doubles(db, O_VEL, i + 1)[i]
+        return limit_moment(q, qdot, gain[g + 1], gain[g + 2], gain[g + 3], gain[g + 4], gain[g + 5], gain[g + 6])
+    j = _ints(mb, O_ACTADR, i + 1)[i]
+    lt = _doubles(db, O_ACT, j + 2)[j + 1]
+    lmt = _doubles(db, O_LEN, i + 1)[i]
+    return -gain[g + 1] * tendon_force(lmt, lt, gain[g + 2], gain[g + 3], gain[g + 4], gain[g + 7])[0]
+
+
+_CALLBACKS = ((mujoco.get_mjcb_act_dyn, mujoco.set_mjcb_act_dyn, act_dyn),
+              (mujoco.get_mjcb_act_bias, mujoco.set_mjcb_act_bias, act_bias))
+
+
+def install() -> None:
+    """Point MuJoCo's actuator callbacks at the compliant muscle (idempotent, per process)."""
+    for get, set_, fn in _CALLBACKS:
+        if get() is not fn.ctypes:
+            set_(fn.ctypes)

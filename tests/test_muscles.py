@@ -1,0 +1,220 @@
+"""The compliant-tendon muscle computed inside MuJoCo's step, and the damped joint limits."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjgait import muscles
+from mjgait.dynamics import IntervalDynamics
+from mjgait.errors import ModelError
+from mjgait.limits import limit_mask
+from mjgait.model import load_gait, load_spec
+from mjgait.variants import GAIT_VARIANTS, OSIM_MUSCLES, compliant_tendons
+from mjgait.walking import equilibrate_fibres, parametric_guess
+
+SLIDER = """<mujoco><option timestep="0.002" integrator="implicitfast"><flag warmstart="disable"/></option>
+<worldbody><site name="o" pos="0 0 0"/><body name="b" pos="0 0 0"><joint name="x" type="slide" axis="1 0 0"/>
+<geom size=".02" mass="1"/><site name="i"/></body></worldbody>
+<tendon><spatial name="mtu"><site site="o"/><site site="i"/></spatial></tendon>
+<actuator><muscle name="m" tendon="mtu" force="{F0}" lengthrange="{lr0} {lr1}" range="0.75 1.05"
+ timeconst="0.055 0.065" tausmooth="0.1"/></actuator></mujoco>"""
+
+
+def slider_muscle(F0=6348.6, L0=0.044, LTS=0.2554, pennation=22.0, **options):
+    """A compliant muscle between the origin and a body on a slider: l_MTU = qpos."""
+    spec = mujoco.MjSpec.from_string(SLIDER.format(F0=F0, lr0=LTS + 0.75 * L0, lr1=LTS + 1.05 * L0))
+    muscles.make_compliant(spec, ["m"], pennation_deg={"m": pennation}, **options)
+    m = spec.compile()
+    muscles.ensure_native(m)
+    return m
+
+
+def static_force(m, lmt, a):
+    """Tendon force (N, pulling > 0) at static equilibrium of a slider muscle."""
+    lt = muscles.equilibrium_fibre_lengths(m, np.array([0]), np.array([[lmt]]), np.array([[a]]))[0, 0]
+    d = mujoco.MjData(m)
+    d.qpos[0] = lmt
+    d.act[:] = [a, lt]
+    mujoco.mj_forward(m, d)
+    return -d.actuator_force[0], lt
+
+
+def osim_millard(F0, L0, LTS, pennation_deg):
+    osim = pytest.importorskip("opensim", reason="opensim (dev extra) validates the muscle")
+    model = osim.Model()
+    model.setGravity(osim.Vec3(0))
+    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(0.1))
+    model.addBody(body)
+    joint = osim.SliderJoint("j", model.getGround(), osim.Vec3(0), osim.Vec3(0), body, osim.Vec3(0), osim.Vec3(0))
+    model.addJoint(joint)
+    mus = osim.Millard2012EquilibriumMuscle("m", F0, L0, LTS, math.radians(pennation_deg))
+    mus.set_max_contraction_velocity(10.0)
+    mus.addNewPathPoint("o", model.getGround(), osim.Vec3(0))
+    mus.addNewPathPoint("i", body, osim.Vec3(0))
+    model.addForce(mus)
+    state = model.initSystem()
+    return model, state, mus, joint.getCoordinate()
+
+
+@pytest.mark.parametrize("a", [0.01, 0.3, 1.0])  # 0.01 is OpenSim's minimum activation ("zero")
+def test_static_force_matches_opensim_millard(a):
+    F0, L0, LTS, pen = 6348.6, 0.044, 0.2554, 22.0
+    model, state, mus, coord = osim_millard(F0, L0, LTS, pen)
+    m = slider_muscle(F0, L0, LTS, pen)
+    for lmt in np.linspace(LTS + 0.7 * L0, LTS + 1.5 * L0, 5):
+        coord.setValue(state, lmt)
+        coord.setSpeedValue(state, 0.0)
+        mus.setActivation(state, a)
+        model.equilibrateMuscles(state)
+        model.realizeDynamics(state)
+        f_osim, l_osim = mus.getTendonForce(state), mus.getNormalizedFiberLength(state)
+        f, lt = static_force(m, lmt, a)
+        assert abs(f - f_osim) <= 0.05 * max(f_osim, 0.02 * F0), (lmt, f, f_osim)
+        assert abs(lt - l_osim) <= 0.01, (lmt, lt, l_osim)
+
+
+def test_fibre_velocity_matches_opensim_damped_equilibrium():
+    F0, L0, LTS, pen = 4183.5, 0.063, 0.3884, 10.0
+    model, state, mus, coord = osim_millard(F0, L0, LTS, pen)
+    p = muscles.compliant_parameters(slider_muscle(F0, L0, LTS, pen), np.array([0]))
+    from mjgait import _native
+
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        a, lt, vmt = rng.uniform(0.05, 1.0), rng.uniform(0.6, 1.3), rng.uniform(-0.3, 0.3)
+        lmt = L0 * math.sqrt(lt**2 - p["h"][0] ** 2) + LTS * (1.0 + rng.uniform(0.0, 0.04))
+        coord.setValue(state, lmt)
+        coord.setSpeedValue(state, vmt)
+        mus.setActivation(state, a)
+        mus.setFiberLength(state, lt * L0)
+        model.realizeVelocity(state)
+        v_osim = mus.getFiberVelocity(state) / (10.0 * L0)
+        # dt = 0: the continuous equilibrium OpenSim solves (the step takes it at its end)
+        v = _native.fibre_velocity(a, lt, lmt, vmt, L0, LTS, p["h"][0], 10.0, p["damping"][0], p["e0"][0],
+                                   tuple(p["shape"][0]), 0.0)
+        assert v == pytest.approx(v_osim, abs=1e-6)
+
+
+def test_tendon_curve_is_opensims():
+    from mjgait import _native
+
+    strain = np.array([0.0, 0.01, 0.02, 0.0371, 0.049, 0.06])
+    f = _native.curve_values(0, strain, (0.0,) * 6)[0]
+    assert f[0] == pytest.approx(0.0, abs=1e-9) and f[4] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(np.diff(f) > 0)  # monotonic
+    assert f[3] == pytest.approx(2.0 / 3.0, abs=2e-3)  # the toe region ends at 2/3 F0
+    assert f[5] == pytest.approx(1.0 + (0.06 - 0.049) * 1.375 / 0.049, rel=1e-6)  # linear beyond
+
+
+def test_activation_dynamics_is_mujocos():
+    from mjgait import _native
+
+    for u, a in ((0.8, 0.3), (0.1, 0.6), (0.5, 0.5), (1.2, -0.1)):
+        prm = np.array([0.055, 0.065, 0.1])
+        assert _native.activation_rate(u, a, *prm) == pytest.approx(mujoco.mju_muscleDynamics(u, a, prm), rel=1e-12)
+
+
+def test_transition_jacobian_matches_central_differences():
+    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    m = model.mj
+    guess = parametric_guess(model, 10)
+    x = guess.X[3]
+    d = mujoco.MjData(m)
+    model.set_state(d, x)
+    d.ctrl[:] = 0.2
+    nx = 2 * m.nv + m.na
+    A = np.zeros((nx, nx))
+    mujoco.mjd_transitionFD(m, d, 1e-6, True, A, None, None, None)
+
+    def step(dx):
+        d2 = mujoco.MjData(m)
+        model.set_state(d2, x + dx)
+        d2.ctrl[:] = 0.2
+        mujoco.mj_step(m, d2)
+        return model.get_state(d2)
+
+    for i in list(model.fibre_indices[:4]) + [model.state_index("act", "sol_r"), model.qpos_index("ankle_angle_r")]:
+        h = 1e-6
+        e = np.zeros(model.nx)
+        e[i] = h
+        col = (step(e) - step(-e)) / (2 * h)
+        assert np.allclose(A[:, i], col, rtol=1e-4, atol=1e-4), model.state_labels[i]
+
+
+def test_rollout_is_the_same_on_one_and_two_threads():
+    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    guess = parametric_guess(model, 6)
+    runs = []
+    for threads in (1, 2):
+        dyn = IntervalDynamics(model, 6, 4, nthread=threads)
+        runs.append(dyn.linearize(guess.X[:-1], guess.U, guess.T))
+        dyn.close()
+    assert np.array_equal(runs[0].x_end, runs[1].x_end)
+    assert np.array_equal(runs[0].dx_end, runs[1].dx_end)
+
+
+def test_compliant_model_layout_and_parameters():
+    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    assert len(model.compliant_ids) == 18 and len(model.muscle_names) == 18
+    assert model.nx == 11 + 11 + 36
+    assert "l:sol_r" in model.state_labels and model.state_index("fibre", "sol_r") == model.state_index("act", "sol_r") + 1
+    p = model.muscle_params
+    i = model.muscle_names.index("gas_l")
+    assert (p.max_isometric_force[i], p.optimal_fiber_length[i], p.tendon_slack_length[i]) == pytest.approx(
+        OSIM_MUSCLES["gas"][:3])
+    assert math.degrees(p.pennation[i]) == pytest.approx(OSIM_MUSCLES["gas"][3])
+    # the mirror pairs both states of each muscle
+    a, f = model.state_index("act", "gas_r"), model.state_index("fibre", "gas_r")
+    mir = model.mirror.state
+    assert model.state_labels[mir[a]] == "a:gas_l" and model.state_labels[mir[f]] == "l:gas_l"
+
+
+def test_equilibrated_fibres_hold_still():
+    """From static equilibrium with the skeleton held (no velocity), fibres barely move."""
+    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    x = equilibrate_fibres(model, parametric_guess(model, 4).X[:1])[0]
+    x[model.nq:model.nq + model.nv] = 0.0
+    d = mujoco.MjData(model.mj)
+    model.set_state(d, x)
+    d.ctrl[:] = x[model.activation_indices[0]]
+    mujoco.mj_forward(model.mj, d)
+    fib_rates = d.act_dot[model.fibre_indices - model.nq - model.nv]
+    assert np.max(np.abs(fib_rates)) < 0.05  # L0/s
+
+
+def test_bad_compliant_settings_fail_clearly():
+    spec = load_spec("gait2d")
+    with pytest.raises(ModelError, match="no muscles named"):
+        muscles.make_compliant(spec, ["quadriceps"])
+    with pytest.raises(ModelError, match="unknown muscle curves"):
+        muscles.make_compliant(spec, ["sol"], curves="hill")
+    with pytest.raises(ModelError, match="must be > 0|need vmax"):
+        muscles.make_compliant(spec, ["sol"], tendon_strain=0.0)
+    with pytest.raises(ModelError):
+        load_gait(edits=[compliant_tendons(("sol",), parameters={"sol": (6000.0, 0.05, -0.2, 20.0)})])
+
+
+def test_damped_limits_push_back_and_dissipate_only_beyond_the_range():
+    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    assert limit_mask(model.mj).sum() == 8 and len(model.device_ids) == 0
+    i = model.actuator_id("limit_hip_flexion_r")
+    lo, hi, k = model.mj.actuator_gainprm[i, 1:4]
+    d = mujoco.MjData(model.mj)
+    qi, vi = model.qpos_index("hip_flexion_r"), model.dof_index("hip_flexion_r")
+
+    def moment(q, qd):
+        d.qpos[:] = 0.0
+        d.qpos[model.qpos_index("pelvis_ty")] = 1.0
+        d.qpos[qi], d.qvel[:] = q, 0.0
+        d.qvel[vi] = qd
+        mujoco.mj_forward(model.mj, d)
+        return d.actuator_force[i]
+
+    assert abs(moment(0.5 * (lo + hi), 0.0)) < 1e-6 and abs(moment(0.5 * (lo + hi), 3.0)) < 1e-6
+    assert moment(lo - 0.2, 0.0) == pytest.approx(k * 0.2, rel=1e-3)  # pushes back into the range
+    assert moment(hi + 0.2, 0.0) == pytest.approx(-k * 0.2, rel=1e-3)
+    assert moment(lo - 0.2, 1.0) < moment(lo - 0.2, 0.0)  # damping opposes the motion there
