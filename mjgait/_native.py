@@ -25,10 +25,12 @@ OpenSim's, whose e0 is 0.049, stretched along its strain axis)
     force on the skeleton   F = F0 f_T(0.049 eps / e0)         (a function of the state)
     activation              da/dt = MuJoCo's muscle dynamics of (u, a)
     fibre velocity          v~ solves (a f_L(l') f_V(v~) + f_P(l') + beta v~) cos(alpha(l'))
-                                      = f_T(eps(l_MTU, l')),   l' = l~ + dt vmax v~
+                                      = f_T(eps(l_MTU + dt v_MTU, l')),   l' = l~ + dt vmax v~
 
 i.e. Millard et al. (2013)'s damped equilibrium, taken at the end of the step
-(semi-implicit: the fibre-tendon time constant is far below the step at low activation),
+(semi-implicit: the fibre-tendon time constant is far below the step at low activation;
+both lengths at the step's end: with the MTU length of its start instead, the tendon
+force was off by k_T dt v_MTU, hundreds of N, and the scheme dissipated ~70 W in walking),
 and dl~/dt = vmax v~.  v~ is in units of vmax (+ = lengthening).  The fibre curves are
 OpenSim's Millard 2012 curves, or MuJoCo's own muscle curves for comparisons (``biasprm``).
 
@@ -247,8 +249,9 @@ def fibre_velocity(a, lt, lmt, vmt, L0, LTS, h, vmax, beta, e0, shape, dt):
     vt = vmt / (L0 * vmax)
     if vt <= lo or vt >= hi:
         vt = 0.5 * (lo + hi)
+    lmt_end = lmt + dt * vmt  # the MTU length at the end of the step, where the equilibrium is taken
     for _ in range(60):
-        r, dr = _residual(a, lt + k * vt, vt, lmt, L0, LTS, h, beta, k, e0, shape)
+        r, dr = _residual(a, lt + k * vt, vt, lmt_end, L0, LTS, h, beta, k, e0, shape)
         if r > 0.0:
             hi = vt
         else:
