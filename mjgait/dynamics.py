@@ -238,17 +238,47 @@ class IntervalDynamics:
         return X, U
 
 
+def activation_rate_slope(u: np.ndarray, a: np.ndarray, prm: np.ndarray) -> np.ndarray:
+    """d(da/dt)/du of MuJoCo's muscle activation dynamics (mju_muscleDynamics), elementwise;
+    ``prm`` (..., 3) = (tau_act, tau_deact, tausmooth).  0 where the excitation is clamped."""
+    ac = np.clip(a, 0.0, 1.0)
+    ta = prm[..., 0] * (0.5 + 1.5 * ac)
+    td = prm[..., 1] / (0.5 + 1.5 * ac)
+    w = prm[..., 2]
+    du = np.clip(u, 0.0, 1.0) - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(w > 1e-10, du / np.where(w > 1e-10, w, 1.0) + 0.5, np.where(du > 0, 1.0, 0.0))
+        inside = (x > 0.0) & (x < 1.0) & (w > 1e-10)
+        xs = np.clip(x, 0.0, 1.0)
+        sig = xs * xs * xs * (3.0 * xs * (2.0 * xs - 5.0) + 10.0)
+        dsig = np.where(inside, 30.0 * xs * xs * (xs - 1.0) ** 2 / np.where(w > 1e-10, w, 1.0), 0.0)
+        tau = np.maximum(td + (ta - td) * sig, 1e-10)
+        slope = (tau - du * (ta - td) * dsig) / (tau * tau)
+    return np.where((u > 0.0) & (u < 1.0), slope, 0.0)
+
+
 class TransitionFDSensitivity:
-    """The alternative sensitivity strategy: chain ``mjd_transitionFD``'s one-step
-    Jacobians A, B (and the sensor Jacobians C, D) over each interval's substeps, on a
-    thread pool (MuJoCo releases the GIL).  The T column still needs one rollout with a
-    perturbed timestep per interval.  Same result layout as
-    :meth:`IntervalDynamics.linearize`; the default strategy (faster on the gait model).
+    """The default sensitivity strategy: chain ``mjd_transitionFD``'s one-step Jacobians
+    A (and the sensor Jacobian C) over each interval's substeps, on a thread pool (MuJoCo
+    releases the GIL).  The control columns B, D are not differenced by MuJoCo: a muscle's
+    excitation enters a step only through its own activation rate (forces follow the
+    activation state), so its column is dt * d(da/dt)/du, exactly; passive limits have no
+    control; other actuators (devices) are differenced with one extra step each.  The T
+    column still needs one rollout with a perturbed timestep per interval.  Same result
+    layout as :meth:`IntervalDynamics.linearize`.
     """
 
     def __init__(self, dyn: IntervalDynamics):
         self.dyn = dyn
         m = dyn._model_nom
+        model = dyn.model
+        early = m.actuator_actearly.astype(bool)
+        muscles = np.asarray(model.muscle_ids, dtype=int)
+        self._muscles = muscles[~early[muscles]]
+        self._act_rows = model.nq + model.nv + m.actuator_actadr[self._muscles]
+        self._act_prm = m.actuator_dynprm[self._muscles, :3].copy()
+        known = np.concatenate([self._muscles, np.asarray(model.limit_ids, dtype=int)])
+        self._fd_ctrl = np.setdiff1d(np.arange(m.nu), known)
         self._datas: queue.SimpleQueue[mujoco.MjData] = queue.SimpleQueue()
         for _ in range(dyn.nthread):
             self._datas.put(mujoco.MjData(m))
@@ -260,6 +290,10 @@ class TransitionFDSensitivity:
         N, S, nx, nu, nsd = dyn.N, dyn.S, dyn.model.nx, dyn.model.nu, m.nsensordata
         self._scratch = tuple(np.empty(shape) for shape in (
             (N, S, nx, nx), (N, S, nx, nu), (N, S, nsd, nx), (N, S, nsd, nu), (N, S + 1, nx), (N, S, nsd)))
+        nf = len(self._fd_ctrl)
+        self._full_scratch = np.empty((N, dyn._nstate))
+        self._pert_x = np.empty((N, nf, nx))
+        self._pert_s = np.empty((N, nf, nsd))
 
     def close(self) -> None:
         """Stop the worker threads (linearize then runs the intervals serially)."""
@@ -283,6 +317,8 @@ class TransitionFDSensitivity:
         # against 1.6-1.75x for the bare MuJoCo calls (25 intervals at a converged gait).
         A, B, C, D, states, sensors = self._scratch
         eps = float(dyn.fd_step)
+        fd_ctrl = self._fd_ctrl
+        full = self._full_scratch
 
         def interval(k: int) -> None:
             d = self._datas.get()
@@ -290,19 +326,40 @@ class TransitionFDSensitivity:
                 mujoco.mj_setState(m, d, X[k], _STATE)
                 d.ctrl[:] = U[k]
                 for s in range(S):
-                    mujoco.mjd_transitionFD(m, d, eps, False, A[k, s], B[k, s], C[k, s], D[k, s])
+                    mujoco.mjd_transitionFD(m, d, eps, False, A[k, s], None, C[k, s], None)
                     mujoco.mj_getState(m, d, states[k, s], _STATE)
+                    if len(fd_ctrl):  # devices: one perturbed step per control, then back
+                        mujoco.mj_getState(m, d, full[k], _FULL)
+                        for c, j in enumerate(fd_ctrl):
+                            d.ctrl[j] += eps
+                            mujoco.mj_step(m, d)
+                            mujoco.mj_getState(m, d, self._pert_x[k, c], _STATE)
+                            self._pert_s[k, c] = d.sensordata
+                            d.ctrl[j] = U[k, j]
+                            mujoco.mj_setState(m, d, full[k], _FULL)
                     mujoco.mj_step(m, d)
                     sensors[k, s] = d.sensordata
+                    if len(fd_ctrl):
+                        mujoco.mj_getState(m, d, states[k, s + 1], _STATE)
+                        B[k, s][:, fd_ctrl] = ((self._pert_x[k] - states[k, s + 1]) / eps).T
+                        D[k, s][:, fd_ctrl] = ((self._pert_s[k] - sensors[k, s]) / eps).T
                 mujoco.mj_getState(m, d, states[k, S], _STATE)
             finally:
                 self._datas.put(d)
 
+        fill = np.setdiff1d(np.arange(nu), fd_ctrl)  # columns the workers do not write
+        B[..., fill] = 0.0
+        D[..., fill] = 0.0
         if self._pool is None:
             for k in range(N):
                 interval(k)
         else:
             list(self._pool.map(interval, range(N)))
+        if len(self._muscles):  # excitation -> own activation only: dt * d(da/dt)/du
+            a = states[:, :S, self._act_rows]  # activation before each step (N, S, n)
+            u = np.broadcast_to(U[:, None, self._muscles], a.shape)
+            slope = activation_rate_slope(u, a, self._act_prm)
+            B[:, :, self._act_rows, self._muscles] = m.opt.timestep * slope
         x_end = states[:, S].copy()
         samples = np.empty((N, S, dyn.nsig))
         samples[:, :, :nx] = states[:, :S]

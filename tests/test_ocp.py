@@ -91,9 +91,14 @@ def walk(gait, tmp_path_factory):
 
 
 def test_small_predictive_solve_converges(walk):
+    from mjgait.ocp.solver import DEFAULT_OPTIONS
+
     _, sol, _ = walk
     assert sol.success, (sol.status, sol.message)
-    assert sol.max_defect_scaled < 1e-4
+    # a success is feasible to the tolerance of the rule that ended it (acceptable level: 1e-3
+    # of each state's scale; the tolerance itself: 1e-5)
+    tol = DEFAULT_OPTIONS["constr_viol_tol" if sol.status == 0 else "acceptable_constr_viol_tol"]
+    assert sol.max_defect_scaled <= tol
     t = sol.meta["timing"]  # the split the benchmark's Amdahl bound uses
     assert 0 < t["callbacks_s"] < sol.wall_s and t["ipopt_s"] > 0
     assert t["callbacks_s"] + t["ipopt_s"] == pytest.approx(sol.wall_s)

@@ -14,6 +14,7 @@ from mjgait.studies import walking as job_mod
 
 
 def test_cold_start_goes_through_the_mesh_ladder(tmp_path, monkeypatch):
+    monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 4)
     monkeypatch.setattr(job_mod, "MESHES", (4, 5, 8))
     assert job_mod.mesh_ladder(6) == [4, 5, 6] and job_mod.mesh_ladder(4) == [4] and job_mod.mesh_ladder(9) == [4, 5, 8, 9]
     out = tmp_path / "walk"
@@ -34,6 +35,7 @@ def test_cold_start_goes_through_the_mesh_ladder(tmp_path, monkeypatch):
 
 
 def test_coarse_mesh_is_skipped_when_the_request_is_not_finer(tmp_path, monkeypatch):
+    monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 8)
     monkeypatch.setattr(job_mod, "MESHES", (8, 16))
     job = job_mod.WalkingJob(out=tmp_path / "walk", n_intervals=4, substeps=4, max_iter=2, print_every=0,
                              nthread=2)

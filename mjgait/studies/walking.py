@@ -176,36 +176,41 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     return summary
 
 
-MESHES = (15, 25, 50, 100)
-"""The cold start's meshes.  The built-in pattern is tracked and the predictive problem
-first solved on the coarsest; each finer mesh up to the requested one starts from the
-previous one's solution (continuation), so the 25- and 50-interval answers are the same
-optimum resolved twice rather than two independent searches (measured on landed main:
-started separately they settled in different gaits, hip range 50 vs 74 deg)."""
+TRACK_INTERVALS = 15
+"""Mesh on which a cold solve tracks the built-in stride pattern (the seed's grid)."""
+
+MESHES = (25, 50, 100)
+"""Meshes of the cold predictive continuation: the tracked pattern starts the first
+predictive solve, on the first of these meshes that the request does not undercut, and
+each finer mesh up to the requested one starts from the previous one's solution, so the
+25- and 50-interval answers are one optimum resolved twice rather than two independent
+searches (on landed main, searched separately, they settled in different gaits, hip range
+50 vs 74 deg).  (A predictive solve on the tracking mesh first, as before, cost 25 s more
+on the compliant model and ended at a higher J: 1.3877 vs 1.3772.)"""
 
 
 COARSE_OPTIONS = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
 """The pattern tracking and the intermediate meshes only seed the next stage, so their
-noisy tail is cut short (compliant model, 15 intervals: tracking 74 instead of 102
-iterations, the predictive solve after it 98 instead of 176, same J to 1e-3)."""
+noisy tail is cut short (compliant model: tracking 74-78 instead of 102 iterations at
+the same J to 1e-3)."""
 
 
 def mesh_ladder(n_intervals: int) -> list[int]:
-    """The meshes a cold solve goes through: MESHES below ``n_intervals``, then it."""
+    """The predictive meshes of a cold solve: those of MESHES below ``n_intervals``, then it."""
     return [n for n in MESHES if n < n_intervals] + [n_intervals]
 
 
 def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
-    """The built-in start: track the stride pattern on the coarsest mesh, then solve the
-    predictive problem on every mesh of :func:`mesh_ladder` but the last, each from the
-    previous; returns the start for the requested mesh."""
+    """The built-in start: track the stride pattern on TRACK_INTERVALS (or fewer), then
+    solve the predictive problem on every mesh of :func:`mesh_ladder` but the last, each
+    from the previous; returns the start for the requested mesh."""
     meshes = mesh_ladder(job.n_intervals)
     stages = len(meshes) + 1
-    n0 = meshes[0]
+    n0 = min(TRACK_INTERVALS, job.n_intervals)
     print(f"stage 1/{stages}: tracking the built-in stride pattern ({n0} intervals)", file=stream, flush=True)
     g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
                       options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # every stage obeys --max-iter
-    extra["guess"] = "built-in stride pattern, tracked"
+    extra["guess"] = f"built-in stride pattern, tracked on {n0} intervals"
     extra["guess_stage"] = {"success": g.success, "iterations": g.iterations, "wall_s": g.wall_s}
     guess = g.as_guess()
     extra["mesh_stages"] = []
@@ -219,8 +224,7 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
                                      "wall_s": s.wall_s, "cost": s.cost})
         guess = s.as_guess()
     if len(meshes) > 1:
-        extra["guess"] = "built-in stride pattern, tracked, then predictive on " + ", ".join(
-            f"{n}" for n in meshes[:-1]) + " intervals"
+        extra["guess"] += ", then predictive on " + ", ".join(str(n) for n in meshes[:-1]) + " intervals"
     print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
     return guess.resampled(job.n_intervals)
 
