@@ -115,7 +115,9 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
                                    speed=args.speed, **({"starts": args.starts} if args.starts else {}),
                                    scheduler=args.scheduler, resume=args.resume, force=args.force,
                                    bounds=_bounds(args, experimental=True), callback=logger and logger.log_generation,
-                                   **({"start_weights": args.start_weights} if args.start_weights else {}))
+                                   **({"start_weights": args.start_weights} if args.start_weights else {}),
+                                   **({"tolx": args.tolx} if args.tolx is not None else {}),
+                                   **({"tolfun": args.tolfun} if args.tolfun is not None else {}))
     print(f"w = {[round(v, 4) for v in summary['w']]}, e = {summary['e']:.4g}; comparisons: "
           f"{summary['comparisons']}")
     return 0 if summary["success"] else 1
@@ -146,7 +148,7 @@ def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lower", type=_floats, default=None, help="lower bounds (4 values, > 0; default 0.1 each)")
     p.add_argument("--upper", type=_floats, default=None, help="upper bounds (4 values; default 200 each, 2000 for experimental)")
     p.add_argument("--intervals", type=int, default=15, help="lower-level intervals (default 15, the seed's grid)")
-    p.add_argument("--substeps", type=int, default=5, help="physics steps per interval (default 5, ~7 ms)")
+    p.add_argument("--substeps", type=int, default=None, help="physics steps per interval (default: 150 per half cycle)")
     p.add_argument("--speed", type=float, default=1.3)
     p.add_argument("--starts", default=None, choices=("both", "best", "reference"),
                    help="where each lower level starts: the best solution so far, the reference gait (synthetic: "
@@ -165,7 +167,7 @@ def _add_walking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (created if needed)")
     p.add_argument("--speed", type=float, default=1.3, help="walking speed, m/s (default 1.3)")
     p.add_argument("--intervals", type=int, default=25, help="shooting intervals per half cycle (default 25)")
-    p.add_argument("--substeps", type=int, default=None, help="physics steps per interval (default: <= 5 ms each)")
+    p.add_argument("--substeps", type=int, default=None, help="physics steps per interval (default: 150 per half cycle)")
     p.add_argument("--guess", type=Path, default=None, help="solution.npz (or its folder) to start from")
     p.add_argument("--reference", type=Path, default=None,
                    help="gait-cycle CSV to compare with (E, e in SD units; also plotted)")
@@ -205,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_bilevel_synthetic)
     p = bsub.add_parser("experimental", help="Problem 3: fit J11 weights to measured gait")
     p.add_argument("--reference", type=Path, required=True, help="gait-cycle CSV (means and SDs)")
+    p.add_argument("--tolx", type=float, default=None, help="CMA-ES stop: step size in box units (default 0.01)")
+    p.add_argument("--tolfun", type=float, default=None, help="CMA-ES stop: flat best e (default 1e-5)")
     _add_bilevel_common(p)
     p.set_defaults(func=_bilevel_experimental)
     try:

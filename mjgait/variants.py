@@ -168,4 +168,4 @@ GAIT_VARIANTS = {
     "rigid": (refit_slack_lengths,),
     "table-s1": (),
 }
-DEFAULT_GAIT_VARIANT = "rigid"
+DEFAULT_GAIT_VARIANT = "compliant"

@@ -108,6 +108,10 @@ REFINE_SIGMA = 0.05  # box units: ~4 % in each weight (the first run's spread ne
 REFINE_OBJ_CHANGE_TOL = 1e-6
 REFINE_MAX_ITER = 1000
 SYNTHETIC_STARTS = "reference"
+# Problem 3's stop criteria: the distribution narrower than 0.01 box units (about 1 % in
+# each weight over the 0.1..2000 box) or best e flat to 1e-5 over cma's history window.
+EXPERIMENTAL_TOLX = 0.01
+EXPERIMENTAL_TOLFUN = 1e-5
 EXPERIMENTAL_STARTS = "best"
 
 
@@ -165,7 +169,7 @@ class GaitFitness:
     sd_policy: str = metrics.GROUP_SD.name
     sd_reference: str | None = None  # CSV whose SDs normalise the errors (Problem 2)
     n_intervals: int = 15
-    substeps: int | None = 5
+    substeps: int | None = None
     speed: float = DEFAULT_SPEED
     variant: str = DEFAULT_GAIT_VARIANT
     nthread: int = 1
@@ -284,7 +288,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   lower_level_start=SEED_J11_WEIGHTS,
                   bounds=DEFAULT_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                   restarts: int = DEFAULT_RESTARTS,
-                  n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
+                  n_intervals: int = 15, substeps: int | None = None, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
                   starts: str = SYNTHETIC_STARTS, refine_generations: int = REFINE_GENERATIONS,
                   scheduler: str | None = None, resume: bool = False, force: bool = False, stream=None,
@@ -479,14 +483,16 @@ def _make_target(target_dir: Path, true_weights, start_dir: Path, job: WalkingJo
 def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGHTS, seed: int = 1,
                      bounds=EXPERIMENTAL_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                      restarts: int = DEFAULT_RESTARTS,
-                     n_intervals: int = 15, substeps: int | None = 5, speed: float = DEFAULT_SPEED,
+                     n_intervals: int = 15, substeps: int | None = None, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
-                     starts: str = EXPERIMENTAL_STARTS, scheduler: str | None = None, resume: bool = False,
+                     starts: str = EXPERIMENTAL_STARTS, tolx: float = EXPERIMENTAL_TOLX,
+                     tolfun: float = EXPERIMENTAL_TOLFUN, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
     """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2.
 
     The tracking solution is solved first: it is the reference start of ``starts``
-    (``LOWER_LEVEL_STARTS``).
+    (``LOWER_LEVEL_STARTS``).  ``tolx`` (box units) and ``tolfun`` are CMA-ES's own stop
+    criteria (the defaults suit e's lower-level noise; cma's 1e-11 would never be met).
     """
     stream = stream or sys.stdout
     out = Path(out)
@@ -511,9 +517,10 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
-                       names=list(WEIGHT_NAMES), executor=ex,
+                       names=list(WEIGHT_NAMES), executor=ex, tolx=tolx, tolfun=tolfun,
                        resume=resume, force=force, callback=callback)
     summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
+               "tolx": tolx, "tolfun": tolfun, "n_intervals": n_intervals, "variant": variant,
                "lower_level_starts": starts,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
                "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference),
