@@ -465,13 +465,11 @@ velocity (m/s), actuator force (N, negative when pulling), activation, the fibre
 state l~ (read for compliant-tendon muscles only) and the excitation."""
 
 
-def sample_inputs(model: Model, column: Callable[[str], int], samples: np.ndarray, U: np.ndarray,
-                  substeps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """The :data:`MUSCLE_INPUTS` of every sample (K, nsig) of a trajectory, and the sample
-    column each comes from (``column(name)`` maps a signal column name to its index).
-    Needs the per-muscle 'len_', 'vel_', 'frc_' sensors; 'ctrl' is the interval's control
-    ``U[k // substeps]`` and has no column; rigid muscles have no fibre state, their 'fib'
-    column repeats 'act' (never read)."""
+def muscle_input_columns(model: Model, column: Callable[[str], int]) -> dict[str, np.ndarray]:
+    """The sample column of each of the :data:`MUSCLE_INPUTS` but 'ctrl', per muscle
+    (``column(name)`` maps a signal column name to its index).  Needs the per-muscle
+    'len_', 'vel_', 'frc_' sensors; rigid muscles have no fibre state, their 'fib' column
+    repeats 'act' (never read)."""
     names = model.muscle_names
     comp = set(model.compliant_ids.tolist())
     try:
@@ -481,10 +479,19 @@ def sample_inputs(model: Model, column: Callable[[str], int], samples: np.ndarra
     cols["act"] = np.array([column(f"a:{m}") for m in names])
     cols["fib"] = np.array([column(f"l:{m}") if i in comp else column(f"a:{m}")
                             for i, m in zip(model.muscle_ids, names)])
+    return cols
+
+
+def sample_inputs(model: Model, columns: Mapping[str, np.ndarray] | Callable[[str], int], samples: np.ndarray,
+                  U: np.ndarray, substeps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The :data:`MUSCLE_INPUTS` of every sample (K, nsig) of a trajectory and their
+    columns (``columns``: those of :func:`muscle_input_columns`, or the column lookup to
+    find them with); 'ctrl' is the interval's control ``U[k // substeps]``."""
+    cols = columns if isinstance(columns, Mapping) else muscle_input_columns(model, columns)
     x = {k: samples[:, c] for k, c in cols.items()}
     K = samples.shape[0]
     x["ctrl"] = U[np.arange(K) // substeps][:, model.muscle_ids]
-    return x, cols
+    return x, dict(cols)
 
 
 def fibre_quantities(model: Model, x: Mapping[str, np.ndarray], dt: float,
@@ -564,17 +571,3 @@ def metabolic_energy(time: ArrayLike, rate: ArrayLike, basal: float = 0.0) -> fl
         raise ConfigError("time must increase strictly")
     r = r + basal
     return float(np.sum(0.5 * (r[1:] + r[:-1]) * dt))
-
-
-def cost_of_transport(time: ArrayLike, rate: ArrayLike, distance: float, body_mass: float,
-                      basal: float = 0.0) -> float:
-    """Metabolic cost of transport (J/m/kg) = integral of Edot / (distance * body mass).
-
-    ``distance`` is the forward displacement X(tf) - X(0) in m (> 0).  Net muscle cost by
-    default; pass ``basal=basal_rate(body_mass)`` for the gross cost.
-    """
-    if not distance > 0:
-        raise ConfigError(f"cost of transport needs a positive distance, got {distance}")
-    if not body_mass > 0:
-        raise ConfigError(f"body mass must be positive, got {body_mass}")
-    return metabolic_energy(time, rate, basal) / (distance * body_mass)

@@ -19,8 +19,10 @@ from .dynamics import SignalLayout
 from .errors import ConfigError, ReferenceDataError
 from .metrics import GROUP_SD, SdPolicy, sd_policy
 from .model import Model, swap_side
-from .ocp import Guess, Periodicity, Problem
+from .ocp import Guess, NodeBounds, Periodicity, Problem, default_state_scale
+from .ocp import substeps_for as ocp_substeps_for
 from .reference import GaitCycle, periodic_interp
+from .stride import STANCE_THRESHOLD_N, Stride, is_full_stride, stance_mask
 
 DEFAULT_SPEED = 1.3  # m/s (seed ch. 2-3)
 DEFAULT_T_BOUNDS = (0.35, 0.85)  # half-cycle duration, s (stride frequency 0.59..1.43 Hz)
@@ -32,7 +34,6 @@ same thing on every mesh (at a fixed number of steps per interval instead, measu
 with J11: CoM-jerk terms grew from 0.067 to 0.089 to 0.26 when the step went from 5.4 to
 2.7 to 1.4 ms, and 25 and 50 intervals settled in different gaits)."""
 FIBRE_BOUNDS = (0.4, 1.8)  # normalised fibre length of compliant muscles (active curve spans 0.44..1.81)
-FIBRE_SCALE = 0.2  # its typical magnitude of change
 
 
 def state_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -59,9 +60,8 @@ def state_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
 
 
 def state_scale(model: Model) -> np.ndarray:
-    """Typical magnitudes: 0.5 rad for joint angles, 5 rad/s for joint speeds, etc."""
-    s = np.concatenate([np.full(model.nq, 0.5), np.full(model.nv, 5.0), np.full(model.na, 0.5)])
-    s[model.fibre_indices] = FIBRE_SCALE
+    """Typical magnitudes of the walking state: the default ones with the pelvis's own."""
+    s = default_state_scale(model)
     for name, q, v in (("pelvis_tx", 1.0, 1.0), ("pelvis_ty", 0.2, 0.5), ("pelvis_tilt", 0.2, 1.0)):
         s[model.qpos_index(name)] = q
         s[model.state_index("qvel", name)] = v
@@ -88,11 +88,8 @@ def sample_mirror(layout: SignalLayout) -> np.ndarray:
 
 def substeps_for(n_intervals: int, full_stride: bool = False) -> int:
     """Physics steps per interval: :data:`STEPS_PER_HALF_CYCLE` per half cycle (twice that
-    per stride) spread over the intervals, rounded (at least 1)."""
-    if n_intervals < 1:
-        raise ConfigError(f"need at least one interval, got {n_intervals}")
-    steps = STEPS_PER_HALF_CYCLE * (2 if full_stride else 1)
-    return max(1, round(steps / n_intervals))
+    per stride) spread over the intervals."""
+    return ocp_substeps_for(n_intervals, STEPS_PER_HALF_CYCLE * (2 if full_stride else 1))
 
 
 def walking_problem(model: Model, cost: WeightedCost, *, speed: float = DEFAULT_SPEED,
@@ -137,7 +134,7 @@ def walking_problem(model: Model, cost: WeightedCost, *, speed: float = DEFAULT_
     ulo[model.limit_ids] = uhi[model.limit_ids] = 0.0  # passive limits have no control
     return Problem(model=model, n_intervals=n_intervals, substeps=S, cost=WeightedCost(terms),
                    x_lower=lo, x_upper=hi, u_lower=ulo, u_upper=uhi, T_bounds=T_bounds,
-                   periodicity=per, x0_lower=x0_lo, x0_upper=x0_hi,
+                   periodicity=per, node_bounds=[NodeBounds("first", x0_lo, x0_hi)],
                    x_scale=state_scale(model), u_scale=np.full(model.nu, 0.5), T_scale=0.5,
                    name=name)
 
@@ -295,81 +292,22 @@ def tracking_targets(cycle: GaitCycle, model: Model, n_samples: int, policy: SdP
 
 
 # ---------------------------------------------------------------- results
-def _stance_mask(fz: np.ndarray, threshold: float) -> np.ndarray:
-    """The contiguous (cyclic) run of samples around the force peak above threshold."""
-    n = len(fz)
-    k = int(np.argmax(fz))
-    mask = np.zeros(n, dtype=bool)
-    if fz[k] <= threshold:
-        return mask
-    for start, step in ((k, 1), (k - 1, -1)):
-        i = start
-        while fz[i % n] > threshold and not mask[i % n]:
-            mask[i % n] = True
-            i += step
-    return mask
-
-
-def is_full_stride(sol) -> bool:
-    """Whether a periodic solution spans a full stride (its end continues into its start
-    unmirrored) rather than half a cycle."""
-    perm = sol.mirror_columns
-    return perm is not None and bool(np.all(np.asarray(perm) == np.arange(len(perm))))
-
-
 def stride_time(sol) -> float:
     return sol.T if is_full_stride(sol) else 2.0 * sol.T
 
 
-def stride_cycle(sol, model: Model, *, threshold_n: float = 20.0, muscles: bool = True) -> GaitCycle:
-    """The full stride of a walking solution as a GaitCycle from right heel strike.
-
-    For a half-cycle solution the half cycle and its mirror image form the stride; it is
-    rotated so that 0 % is
-    where the right foot's vertical force rises through ``threshold_n`` (the start of
-    its stance, found as the run of samples around its force peak).
-    """
-    full_span = is_full_stride(sol)
-    _, full = sol.full_period(1 if full_span else 2)
-    cols = {c: i for i, c in enumerate(sol.columns)}
-    fz_r = -full[:, cols["grf_r:2"]]
-    stance = _stance_mask(fz_r, threshold_n)
-    k0 = 0
-    if stance.any() and not stance.all():
-        starts = np.flatnonzero(stance & ~np.roll(stance, 1))
-        k0 = int(starts[0])
-    full = np.roll(full, -k0, axis=0)
-    ctrl = np.repeat(sol.U, sol.substeps, axis=0)  # the control acting at each sample
-    if not full_span:
-        ctrl = np.concatenate([ctrl, ctrl[:, model.mirror.ctrl]])
-    ctrl = np.roll(ctrl, -k0, axis=0)
-    n = full.shape[0]
-    mean = {}
-    for side in ("r", "l"):
-        for j in ("hip_flexion", "knee_angle", "ankle_angle", "mtp_angle"):
-            mean[f"{j}_{side}"] = full[:, cols[f"q:{j}_{side}"]]
-        mean[f"grf_vertical_{side}"] = -full[:, cols[f"grf_{side}:2"]]
-        mean[f"grf_foreaft_{side}"] = -full[:, cols[f"grf_{side}:0"]]
-    mean["pelvis_tilt"] = full[:, cols["q:pelvis_tilt"]]
-    if muscles:
-        for name in model.muscle_names:
-            mean[f"act_{name}"] = full[:, cols[f"a:{name}"]]
-            if f"l:{name}" in cols:  # compliant tendon: the fibre length / L0
-                mean[f"fibre_{name}"] = full[:, cols[f"l:{name}"]]
-    for i in model.device_ids:  # device controls and the joint torque they produce
-        name = model.actuator_names[i]
-        mean[f"ctrl_{name}"] = ctrl[:, i]
-        mean[f"torque_{name}"] = ctrl[:, i] * float(model.mj.actuator_gear[i, 0])
-    return GaitCycle(pct=100.0 * np.arange(n) / n, mean=mean, body_weight_n=model.weight,
-                     source=f"simulation ({sol.model_name})")
+def stride_cycle(sol, model: Model, *, threshold_n: float = STANCE_THRESHOLD_N, muscles: bool = True) -> GaitCycle:
+    """The full stride of a walking solution as a GaitCycle from right heel strike
+    (:class:`mjgait.stride.Stride`)."""
+    return Stride.from_solution(sol, model.mirror.ctrl, threshold_n=threshold_n).cycle(model, muscles=muscles)
 
 
-def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = 20.0) -> dict:
+def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = STANCE_THRESHOLD_N) -> dict:
     """Numbers that tell whether a simulated stride looks like walking."""
     out: dict[str, float] = {"stride_time_s": stride_time, "stride_frequency_hz": 1.0 / stride_time}
     for side in ("r", "l"):
         fz = np.asarray(cycle.mean[f"grf_vertical_{side}"])
-        stance = _stance_mask(fz, threshold_n)
+        stance = stance_mask(fz, threshold_n)
         out[f"stance_pct_{side}"] = 100.0 * float(stance.mean())
         swing = ~stance
         out[f"swing_grf_max_n_{side}"] = float(fz[swing].max()) if swing.any() else float("nan")
@@ -380,7 +318,7 @@ def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = 
     out["peak_braking_grf_bw"] = float(-fx.min() / bw)
     out["peak_propulsive_grf_bw"] = float(fx.max() / bw)
     knee = np.degrees(np.asarray(cycle.mean["knee_angle_r"]))
-    st = _stance_mask(fz, threshold_n)
+    st = stance_mask(fz, threshold_n)
     out["stance_knee_flexion_deg"] = float(-knee[st].min()) if st.any() else float("nan")
     out["swing_knee_flexion_deg"] = float(-knee[~st].min()) if (~st).any() else float("nan")
     ankle = np.degrees(np.asarray(cycle.mean["ankle_angle_r"]))
@@ -433,11 +371,13 @@ def default_guess(model: Model, n_intervals: int, *, speed: float = DEFAULT_SPEE
                  meta={"stage": "pattern tracking"})
 
 
-def cost_of_transport(sol, model: Model) -> dict:
-    """Metabolic cost of transport of a half-cycle solution (J/m/kg), after Umberger 2003
-    (exact, non-smooth version; mjgait.metabolics), net of muscles and gross with a basal
-    rate of 1.2 W/kg.  Needs the muscle length/velocity/force sensors of gait2d."""
+def metabolic_cost(sol, model: Model) -> dict:
+    """Metabolic rate (W) and cost of transport (J/m/kg, :func:`mjgait.metrics.cost_of_transport`)
+    of a walking solution, after Umberger 2003 (exact, non-smooth version; mjgait.metabolics):
+    net of muscles, and gross with a basal rate of 1.2 W/kg.  Needs the muscle
+    length/velocity/force sensors of gait2d."""
     from .metabolics import EXACT, basal_rate, model_muscle_rates, sample_inputs  # noqa: PLC0415
+    from .metrics import cost_of_transport  # noqa: PLC0415
 
     cols = {c: i for i, c in enumerate(sol.columns)}
     x, _ = sample_inputs(model, cols.__getitem__, sol.samples, sol.U, sol.substeps)
@@ -446,9 +386,9 @@ def cost_of_transport(sol, model: Model) -> dict:
     distance = float(sol.X[-1, tx] - sol.X[0, tx])
     energy = float(np.sum(rates) * sol.dt)  # rectangle rule over the uniform samples
     mass = model.total_mass
-    net = energy / (mass * distance)
-    gross = (energy + basal_rate(mass) * sol.T) / (mass * distance)
-    return {"cost_of_transport_net_j_per_m_kg": net, "cost_of_transport_gross_j_per_m_kg": gross,
+    return {"cost_of_transport_net_j_per_m_kg": cost_of_transport(energy, mass, distance),
+            "cost_of_transport_gross_j_per_m_kg": cost_of_transport(energy + basal_rate(mass) * sol.T, mass,
+                                                                    distance),
             "metabolic_rate_w": energy / sol.T}
 
 

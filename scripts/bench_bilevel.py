@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mjgait.bilevel import DaskExecutor, ProcessExecutor, SerialExecutor
 from mjgait.costs import SEED_J11_WEIGHTS
-from mjgait.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from mjgait.io import write_json
 from mjgait.studies.identify import REFINE_MAX_ITER, REFINE_OBJ_CHANGE_TOL, TRUE_WEIGHTS, GaitFitness
 from mjgait.studies.walking import WalkingJob, predict

@@ -22,15 +22,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mjgait.bilevel import BilevelResult, Evaluation, _stall_message, optimize
-from mjgait.errors import CheckpointError, ConfigError
-from mjgait.executors import (
+from mjgait.bilevel import BilevelResult, Evaluation, RestartPolicy, optimize
+from mjgait.bilevel.executors import (
     DaskExecutor,
     ProcessExecutor,
     SerialExecutor,
     TaskFailure,
     make_executor,
 )
+from mjgait.errors import CheckpointError, ConfigError
 from mjgait.io import environment
 
 TESTS = Path(__file__).resolve().parent
@@ -189,13 +189,13 @@ def test_final_mean_is_evaluated_once_and_reported(tmp_path):
 # ---------------------------------------------------------------------- restarts (IPOP)
 def test_stall_test_needs_a_flat_best_and_a_large_step_size():
     flat = [1.0] * 5 + [0.5] * 31
-    assert "stalled" in _stall_message(flat, sigma=0.2, stall=(30, 0.01, 0.05))
-    assert _stall_message(flat, sigma=0.01, stall=(30, 0.01, 0.05)) == ""  # converged, not stuck
-    assert _stall_message(flat[:30], sigma=0.2, stall=(30, 0.01, 0.05)) == ""  # too short to tell
+    assert "stalled" in RestartPolicy(stall=(30, 0.01, 0.05)).stall_reason(flat, sigma=0.2)
+    assert RestartPolicy(stall=(30, 0.01, 0.05)).stall_reason(flat, sigma=0.01) == ""  # converged, not stuck
+    assert RestartPolicy(stall=(30, 0.01, 0.05)).stall_reason(flat[:30], sigma=0.2) == ""  # too short to tell
     improving = [0.5 * 0.999**k for k in range(40)]  # 3 % over 30 generations
-    assert _stall_message(improving, sigma=0.2, stall=(30, 0.01, 0.05)) == ""
-    assert "stalled" in _stall_message(improving, sigma=0.2, stall=(30, 0.05, 0.05))
-    assert _stall_message([math.nan] * 40, sigma=0.2, stall=(30, 0.01, 0.05)) == ""  # no success yet
+    assert RestartPolicy(stall=(30, 0.01, 0.05)).stall_reason(improving, sigma=0.2) == ""
+    assert "stalled" in RestartPolicy(stall=(30, 0.05, 0.05)).stall_reason(improving, sigma=0.2)
+    assert RestartPolicy(stall=(30, 0.01, 0.05)).stall_reason([math.nan] * 40, sigma=0.2) == ""  # no success yet
 
 
 def noise_plateau(w: np.ndarray, warm_start: object) -> Evaluation:
@@ -237,7 +237,7 @@ def test_a_restarted_run_warm_starts_from_its_own_best_not_the_earlier_runs(tmp_
     chosen_best = min((r for h in res.history if h.run == res.chosen_run for r in h.records), key=lambda r: r.e)
     assert chosen_best.e == res.runs[res.chosen_run]["best_e"]
     with open(tmp_path / "checkpoint.pkl", "rb") as fh:
-        mean_ev = pickle.load(fh)["mean_evaluation"][2]
+        mean_ev = pickle.load(fh).mean_evaluation[2]
     assert mean_ev.message == f"warm={chosen_best.w.tolist()!r}"
 
 
@@ -270,8 +270,8 @@ def test_resume_under_other_package_versions_warns_and_records_both(tmp_path):
         toy_run(tmp_path, popsize=6, callback=crash_after(2))
     with open(tmp_path / "checkpoint.pkl", "rb") as fh:
         state = pickle.load(fh)
-    assert state["environment"]["mujoco"] == environment()["mujoco"]
-    state["environment"] = {**state["environment"], "mujoco": "0.0.1"}
+    assert state.environment["mujoco"] == environment()["mujoco"]
+    state.environment = {**state.environment, "mujoco": "0.0.1"}
     (tmp_path / "checkpoint.pkl").write_bytes(pickle.dumps(state))
     toy_run(tmp_path, popsize=6, resume=True)
     log = (tmp_path / "progress.log").read_text()
@@ -337,7 +337,7 @@ def test_resume_with_larger_maxiter_continues(tmp_path):
 
 def test_existing_checkpoint_is_refused_without_resume_or_force(tmp_path):
     first = toy_run(tmp_path, maxiter=2)
-    with pytest.raises(CheckpointError, match="resume=True"):
+    with pytest.raises(CheckpointError, match="--resume"):
         toy_run(tmp_path, maxiter=2)
     with pytest.raises(CheckpointError, match="other settings"):
         optimize(toy_evaluate, [1e-3], [10.0], tmp_path, seed=7, maxiter=2, resume=True, verbose=False)

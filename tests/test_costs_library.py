@@ -227,7 +227,7 @@ N_WEIGHTS = {"J1": 0, "J2": 0, "J3": 0, "J4": 1, "J5": 8, "J6": 8, "J7": 8, "J8"
 
 
 def test_every_seed_cost_is_registered():
-    assert {k: nw for k, (_, nw) in COSTS.items()} == N_WEIGHTS
+    assert {k: len(spec.parameters) for k, spec in COSTS.items()} == N_WEIGHTS
 
 
 @pytest.mark.parametrize("name", list(N_WEIGHTS))

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjgait.bilevel import BilevelResult
-from mjgait.errors import ConfigError
+from mjgait.bilevel import BilevelResult, CheckpointStore
+from mjgait.errors import CheckpointError, ConfigError
 from mjgait.studies import identify
 from mjgait.studies.identify import _estimates, pick_target, weights_at_bounds
 
@@ -122,19 +122,25 @@ def test_lowest_j_solve_falls_back_only_when_no_start_converged():
         identify.lowest_j_solve(solve, [], None)
 
 
+def _record(folder, fitness, resume=False, force=False):
+    """What a study does before its first evaluation: guard the lower level's settings."""
+    CheckpointStore(folder, resume=resume, force=force).guard(identify.LOWER_LEVEL,
+                                                               identify._lower_level_settings(fitness))
+
+
 def test_a_resumed_run_must_use_the_same_lower_level(tmp_path):
     fitness = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz")
-    identify._record_lower_level(tmp_path, fitness, resume=False)
+    _record(tmp_path, fitness)
     (tmp_path / "checkpoint.pkl").write_bytes(b"")
     moved = identify.GaitFitness(target="/elsewhere/t.npz", store="/elsewhere/s", start="/elsewhere/a.npz",
                                  reference_start="/elsewhere/t.npz")
-    identify._record_lower_level(tmp_path, moved, resume=True)  # same settings, other paths: fine
+    _record(tmp_path, moved, resume=True)  # same settings, other paths: fine
     other = identify.GaitFitness(target="t.npz", store="s", start="a.npz", n_intervals=25)
-    with pytest.raises(identify.CheckpointError, match="n_intervals: 15 then, 25 now.*reference_start: True then"):
-        identify._record_lower_level(tmp_path, other, resume=True)
+    with pytest.raises(CheckpointError, match="n_intervals: 15 then, 25 now.*reference_start: True then"):
+        _record(tmp_path, other, resume=True)
     saved = json.loads((tmp_path / identify.LOWER_LEVEL).read_text())
     assert saved["n_intervals"] == 15 and saved["reference_start"] is True  # not overwritten by the refusal
-    identify._record_lower_level(tmp_path, other, resume=False)  # --force: the new settings are recorded
+    _record(tmp_path, other, force=True)  # --force: the new settings are recorded
     assert json.loads((tmp_path / identify.LOWER_LEVEL).read_text())["n_intervals"] == 25
 
 
@@ -162,12 +168,12 @@ def test_a_bad_refine_generations_is_refused_before_the_output_folder_is_made(tm
 
 def test_a_resume_with_another_lower_level_tolerance_is_refused(tmp_path):
     fitness = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz")
-    identify._record_lower_level(tmp_path, fitness, resume=False)
+    _record(tmp_path, fitness)
     (tmp_path / "checkpoint.pkl").write_bytes(b"")
     tight = identify.GaitFitness(target="t.npz", store="s", start="a.npz", reference_start="t.npz",
                                  obj_change_tol=1e-6)
-    with pytest.raises(identify.CheckpointError, match="obj_change_tol: None then, 1e-06 now"):
-        identify._record_lower_level(tmp_path, tight, resume=True)
+    with pytest.raises(CheckpointError, match="obj_change_tol: None then, 1e-06 now"):
+        _record(tmp_path, tight, resume=True)
 
 
 def _tiny_solution() -> identify.Solution:
@@ -272,11 +278,11 @@ def test_force_removes_the_studys_products_and_resume_keeps_them(tmp_path):
     (out / identify.LOWER_LEVEL).write_text("{}")
     (out / "checkpoint.pkl").write_bytes(b"")
     (out / "notes.txt").write_text("mine")
-    with pytest.raises(identify.CheckpointError, match="--resume to continue or --force"):
-        identify._prepare(out, resume=False, force=False)
-    identify._prepare(out, resume=True, force=False)
+    with pytest.raises(CheckpointError, match="--resume to continue it or --force"):
+        identify._open(out, resume=False, force=False)
+    identify._open(out, resume=True, force=False)
     assert (out / "target" / "solution.npz").exists() and (out / "refine").exists()
-    identify._prepare(out, resume=False, force=True)
+    identify._open(out, resume=False, force=True)
     # a forced new run solves its start and target afresh, under its own settings
     assert not (out / "target").exists() and not (out / "refine").exists() and not (out / identify.LOWER_LEVEL).exists()
     assert (out / "notes.txt").read_text() == "mine"  # only the study's own products go

@@ -16,7 +16,6 @@ from mjgait.metabolics import (
     MetabolicsOptions,
     MuscleCurves,
     basal_rate,
-    cost_of_transport,
     fast_twitch_fractions,
     metabolic_energy,
     mujoco_fiber_state,
@@ -24,6 +23,7 @@ from mjgait.metabolics import (
     total_rate,
     umberger2003,
 )
+from mjgait.metrics import cost_of_transport
 from mjgait.model import GAIT_MUSCLES, MUSCLE_GROUPS
 
 L0, MASS, FT = 0.1, 0.5, 0.6  # m, kg, fast-twitch fraction of a test muscle
@@ -196,12 +196,12 @@ def test_basal_total_and_cost_of_transport():
     assert total_rate(per_muscle, basal=5.0) == pytest.approx(np.full(11, 185.0))
     t = np.linspace(0.0, 0.5, 11)
     assert metabolic_energy(t, per_muscle) == pytest.approx(180.0 * 0.5)
-    cot = cost_of_transport(t, per_muscle, distance=0.65, body_mass=76.8)
+    cot = cost_of_transport(metabolic_energy(t, per_muscle), 76.8, 0.65)
     assert cot == pytest.approx(90.0 / (0.65 * 76.8))
-    gross = cost_of_transport(t, per_muscle, 0.65, 76.8, basal=basal_rate(76.8))
+    gross = cost_of_transport(metabolic_energy(t, per_muscle, basal=basal_rate(76.8)), 76.8, 0.65)
     assert gross - cot == pytest.approx(1.2 * 0.5 / 0.65)
     with pytest.raises(ConfigError):
-        cost_of_transport(t, per_muscle, distance=0.0, body_mass=76.8)
+        cost_of_transport(metabolic_energy(t, per_muscle), 76.8, 0.0)
     with pytest.raises(ConfigError):
         metabolic_energy(t[::-1], per_muscle)
 

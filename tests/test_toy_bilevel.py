@@ -14,8 +14,8 @@ import pickle
 import numpy as np
 import pytest
 
+from mjgait.bilevel import ProcessExecutor
 from mjgait.errors import CheckpointError, ConfigError
-from mjgait.executors import ProcessExecutor
 from mjgait.ocp import MultipleShooting
 from mjgait.studies.toy import (
     TARGET_X1,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +29,47 @@ class Periodicity:
     advance: dict[int, float] = field(default_factory=dict)
     sample_perm: np.ndarray | None = None
     sample_advance: dict[int, float] = field(default_factory=dict)  # column -> rate (x T)
+
+
+def substeps_for(n_intervals: int, steps: int) -> int:
+    """Physics steps per interval that give at least ``steps`` steps over the span."""
+    if not (isinstance(n_intervals, int) and n_intervals >= 1):
+        raise ConfigError(f"need at least one interval, got {n_intervals!r}")
+    return max(1, math.ceil(steps / n_intervals - 1e-9))
+
+
+def default_state_scale(model: Model) -> np.ndarray:
+    """Typical magnitudes of [qpos, qvel, act]: 0.5 rad or m, 5 rad/s or m/s, 0.5 for an
+    activation, 0.2 for a compliant fibre length / L0."""
+    s = np.concatenate([np.full(model.nq, 0.5), np.full(model.nv, 5.0), np.full(model.na, 0.5)])
+    s[model.fibre_indices] = 0.2
+    return s
+
+
+NodeSelector = str | int | Sequence[int]
+"""Which nodes a bound holds at: 'first', 'last', 'all', a node index (negative counts
+from the end) or a sequence of indices."""
+
+
+@dataclass(frozen=True)
+class NodeBounds:
+    """lower <= x_k <= upper at the selected nodes (full state vectors; use the problem's
+    all-node bounds where a component is free).  Later entries override earlier ones."""
+
+    nodes: NodeSelector
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def indices(self, n_nodes: int) -> np.ndarray:
+        sel = self.nodes
+        if isinstance(sel, str):
+            if sel not in ("first", "last", "all"):
+                raise ConfigError(f"unknown node selector {sel!r}; use 'first', 'last', 'all' or indices")
+            return {"first": np.array([0]), "last": np.array([n_nodes - 1]), "all": np.arange(n_nodes)}[sel]
+        idx = np.atleast_1d(np.asarray(sel))
+        if idx.dtype.kind not in "iu" or np.any(idx < -n_nodes) or np.any(idx >= n_nodes):
+            raise ConfigError(f"node indices {idx.tolist()} are not within 0..{n_nodes - 1}")
+        return np.mod(idx, n_nodes)
 
 
 @dataclass(frozen=True)
@@ -76,8 +119,10 @@ class Guess:
 class Problem:
     """min_{x, u, T} cost  s.t.  x_{k+1} = F(x_k, u_k, T), bounds, periodicity, signal bounds.
 
-    Bounds on states apply to every node; ``x0_lower/x0_upper`` (optional) replace them
-    at node 0, e.g. to fix an initial state or pelvis_tx(0) = 0.
+    ``x_lower``/``x_upper`` bound every node; ``node_bounds`` replace them at chosen nodes
+    (:meth:`bound_nodes`: an initial state, pelvis_tx(0) = 0, a final posture).  The
+    transcription binds ``cost`` to the model (every term checked, its columns cached)
+    before solving.
     """
 
     model: Model
@@ -90,13 +135,27 @@ class Problem:
     u_upper: np.ndarray
     T_bounds: tuple[float, float]
     periodicity: Periodicity | None = None
-    x0_lower: np.ndarray | None = None
-    x0_upper: np.ndarray | None = None
+    node_bounds: list[NodeBounds] = field(default_factory=list)
     signal_bounds: list[SignalBound] = field(default_factory=list)
     x_scale: np.ndarray | None = None
     u_scale: np.ndarray | None = None
     T_scale: float = 1.0
     name: str = "problem"
+
+    def bound_nodes(self, nodes: NodeSelector, lower: np.ndarray, upper: np.ndarray) -> Problem:
+        """Add bounds on the selected nodes (over any earlier ones); returns the problem."""
+        self.node_bounds.append(NodeBounds(nodes, np.asarray(lower, float).copy(), np.asarray(upper, float).copy()))
+        return self
+
+    def state_bounds_at(self, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of every node (n_nodes, nx): the all-node bounds with node_bounds applied."""
+        lo = np.tile(np.asarray(self.x_lower, float), (n_nodes, 1))
+        hi = np.tile(np.asarray(self.x_upper, float), (n_nodes, 1))
+        for nb in self.node_bounds:
+            k = nb.indices(n_nodes)
+            lo[k] = nb.lower
+            hi[k] = nb.upper
+        return lo, hi
 
     def validate(self) -> None:
         m = self.model
@@ -110,8 +169,14 @@ class Problem:
             bad = np.flatnonzero(lo > hi)
             if bad.size:
                 raise ConfigError(f"{label} bounds inverted at index {bad.tolist()}")
-        if self.x0_lower is not None and np.any(np.asarray(self.x0_lower) > np.asarray(self.x0_upper)):
-            raise ConfigError("initial-state bounds inverted")
+        for nb in self.node_bounds:
+            lo, hi = np.asarray(nb.lower, float), np.asarray(nb.upper, float)
+            if lo.shape != (m.nx,) or hi.shape != (m.nx,):
+                raise ConfigError(f"node bounds at {nb.nodes!r} must have {m.nx} entries")
+            nb.indices(self.n_intervals + 1)
+            bad = np.flatnonzero(lo > hi)
+            if bad.size:
+                raise ConfigError(f"state bounds at node(s) {nb.nodes!r} inverted at index {bad.tolist()}")
         lo, hi = self.T_bounds
         if not (0 < lo <= hi):
             raise ConfigError(f"final-time bounds must satisfy 0 < lower <= upper, got {self.T_bounds}")

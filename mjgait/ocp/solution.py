@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
+from ..io import atomic_write, atomic_write_with
 from .problem import Guess
 
 
@@ -102,14 +101,14 @@ class Solution:
         path.parent.mkdir(parents=True, exist_ok=True)
         hist = {f"history_{k}": np.asarray(v) for k, v in self.history.items()}
         mult = {f"mult_{k}": np.asarray(v) for k, v in self.multipliers.items()}
-        _atomic(path, lambda f: np.savez_compressed(f, X=self.X, U=self.U, T=np.array(self.T),
-                                                    samples=self.samples, **hist, **mult))
+        atomic_write_with(path, lambda f: np.savez_compressed(f, X=self.X, U=self.U, T=np.array(self.T),
+                                                              samples=self.samples, **hist, **mult))
         meta = {k: v for k, v in asdict(self).items() if k not in ("X", "U", "samples", "history", "multipliers")}
         meta["columns"] = list(self.columns)
         meta["T"] = float(self.T)
         meta["history_keys"] = list(self.history)
         text = json.dumps(_jsonable(meta), indent=1)
-        _atomic(path.with_suffix(".json"), lambda f: f.write(text.encode()))
+        atomic_write(path.with_suffix(".json"), text)
         return path
 
     @classmethod
@@ -140,15 +139,3 @@ def _jsonable(obj):
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
-
-
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -1,10 +1,14 @@
 """Solve a transcribed problem with IPOPT (cyipopt) and package the result.
 
-IPOPT gets the exact sparse Jacobian structure, L-BFGS Hessian approximations (the
-rollout sensitivities are first order only) and an *acceptable-level* termination rule:
-finite-difference noise where contacts switch keeps the dual infeasibility from reaching
-tight tolerances, so a solve that has been feasible and stationary to the acceptable
-tolerances for ``acceptable_iter`` iterations stops there (status 1, reported as such).
+IPOPT gets the exact sparse Jacobian structure, a Hessian model (L-BFGS by default, or
+the transcription's Gauss-Newton model with ``hessian_approximation='exact'``) and an
+*acceptable-level* termination rule: finite-difference noise where contacts switch keeps
+the dual infeasibility from reaching tight tolerances, so a solve that has been feasible
+and stationary to the acceptable tolerances for ``acceptable_iter`` iterations stops
+there (status 1, reported as such).
+
+Every IPOPT option set the package uses is a named profile here (:data:`PROFILES`,
+:func:`options`): the one home of solver settings.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from dataclasses import dataclass, field
 import cyipopt
 import numpy as np
 
+from ..errors import ConfigError
 from .problem import Guess, Problem
 from .solution import Solution
 from .transcription import MultipleShooting
@@ -72,6 +77,61 @@ DUAL_WARM_OPTIONS: dict[str, object] = {
     "warm_start_mult_bound_push": 1e-9,
     "mu_init": 1e-6,
 }
+
+
+COARSE_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
+"""A stage that only seeds the next (pattern tracking, coarser meshes): its noisy tail is
+cut short (compliant model, 15 intervals: tracking 74-78 instead of 102 iterations at the
+same J to 1e-3)."""
+
+TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter": 1000}
+"""Lower levels converged 100x tighter than the default (Problem 2's refinement stage)."""
+
+ARM_OPTIONS: dict[str, object] = {
+    "obj_scaling_factor": 100.0,  # J is O(1e-3..1e-2): its gradients would pass any tolerance
+    "tol": 1e-6,
+    "constr_viol_tol": 1e-6,
+    "dual_inf_tol": 1e-4,
+    "acceptable_tol": 1e-2,
+    "acceptable_constr_viol_tol": 1e-5,
+    "acceptable_dual_inf_tol": 1e-2,
+    "acceptable_compl_inf_tol": 1e-2,
+    "acceptable_obj_change_tol": 1e-5,
+    "acceptable_iter": 10,
+    "max_iter": 1500,
+}
+"""The arm (no contact, so little finite-difference noise): tighter than walking's, and
+the acceptable rule stops once the objective has settled (relative change < 1e-5 for 10
+iterations, feasible to 1e-5 of the state scale) instead of letting L-BFGS wander on."""
+
+TOY_OPTIONS: dict[str, object] = {
+    "hessian_approximation": "exact",
+    "tol": 1e-9,  # the dual infeasibility floor is ~3e-10 (forward-difference Jacobian)
+    "constr_viol_tol": 1e-11,
+    "dual_inf_tol": 1e-9,
+    "compl_inf_tol": 1e-9,
+    "acceptable_tol": 1e-7,
+    "acceptable_constr_viol_tol": 1e-9,
+    "acceptable_dual_inf_tol": 1e-7,
+    "acceptable_compl_inf_tol": 1e-7,
+    "acceptable_obj_change_tol": 1e-12,
+    "acceptable_iter": 5,
+    "max_iter": 200,
+}
+"""The linear-quadratic toy (Problem 1): exact Hessian and tolerances near round-off, so
+the lower level adds no error to x(1) that matters."""
+
+PROFILES: dict[str, dict[str, object]] = {
+    "default": {}, "coarse": COARSE_OPTIONS, "tight": TIGHT_OPTIONS, "arm": ARM_OPTIONS, "toy": TOY_OPTIONS,
+}
+"""Named option sets, each applied over :data:`DEFAULT_OPTIONS` by :func:`solve`."""
+
+
+def options(profile: str = "default", **overrides) -> dict[str, object]:
+    """The options of a named profile with ``overrides`` on top (``max_iter=...``)."""
+    if profile not in PROFILES:
+        raise ConfigError(f"unknown solver profile {profile!r}; known: {', '.join(PROFILES)}")
+    return {**PROFILES[profile], **overrides}
 
 
 @dataclass

@@ -21,12 +21,7 @@ import numpy as np
 
 from ..costs import CostGrad, Trajectory
 from ..dynamics import IntervalDynamics, Intervals, Linearization
-from .problem import Guess, Problem
-
-
-def default_state_scale(model) -> np.ndarray:
-    """Typical magnitudes of [qpos, qvel, act]: 0.5 rad or m, 5 rad/s or m/s, 0.5."""
-    return np.concatenate([np.full(model.nq, 0.5), np.full(model.nv, 5.0), np.full(model.na, 0.5)])
+from .problem import Guess, Problem, default_state_scale
 
 
 @dataclass
@@ -58,6 +53,7 @@ class MultipleShooting:
         self.dyn = IntervalDynamics(m, N, self.S, nthread=nthread, fd_step=fd_step, scale=self.s_local,
                                     sensitivity=sensitivity)
         self.layout = self.dyn.layout
+        problem.cost.bind(m, self.layout)  # every term checked against the model, its columns cached
         self.n = (N + 1) * nx + N * nu + 1
         self.iX = np.arange((N + 1) * nx).reshape(N + 1, nx)
         self.iU = (N + 1) * nx + np.arange(N * nu).reshape(N, nu)
@@ -86,11 +82,7 @@ class MultipleShooting:
         p = self.problem
         lo = np.empty(self.n)
         hi = np.empty(self.n)
-        lo[self.iX] = p.x_lower
-        hi[self.iX] = p.x_upper
-        if p.x0_lower is not None:
-            lo[self.iX[0]] = p.x0_lower
-            hi[self.iX[0]] = p.x0_upper
+        lo[self.iX], hi[self.iX] = p.state_bounds_at(self.N + 1)
         lo[self.iU] = p.u_lower
         hi[self.iU] = p.u_upper
         lo[self.iT], hi[self.iT] = p.T_bounds

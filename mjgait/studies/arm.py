@@ -69,11 +69,13 @@ from ..arm import (
     get_motor,
     load_arm,
 )
-from ..costs import CostGrad, CostTerm, Residuals, Trajectory, WeightedCost
+from ..costs import AngleTracking, CostTerm, DeviceControl, SquaredActivation, WeightedCost
 from ..errors import CheckpointError, ConfigError
 from ..io import atomic_write_text, prepare_output_dir, write_json
 from ..model import Model
-from ..ocp import Guess, MultipleShooting, Problem, Solution, solve
+from ..ocp import Guess, MultipleShooting, Problem, Solution, default_state_scale, solve
+from ..ocp import substeps_for as ocp_substeps_for
+from ..ocp.solver import ARM_OPTIONS as ARM_SOLVER_OPTIONS
 
 TASKS = ("tracking", "predictive")
 DURATION = 0.5  # s, the chapter's movement time
@@ -85,118 +87,13 @@ END_DEG = {"r_shoulder_elev": -40.0, "r_elbow_flex": 120.0}  # object lifted clo
 TRACKING_WEIGHT = 100.0  # on Eq. 6.5's angle term: gives the seed's < 0.5-1 deg RMS (1 gives ~9 deg)
 MAX_SPEED = 20.0  # rad/s, joint-speed bound (never active: the seed's peak is ~10 rad/s)
 DEVICE_REGULARISATION = 1e-5  # weight of int u_device^2 dt: removes an unpenalised device's null space
-OBJ_SCALING = 100.0  # IPOPT objective scaling: J is O(1e-3..1e-2), its gradients would pass any tolerance
 
-# Tighter than the walking defaults (no contact, so little finite-difference noise); the
-# acceptable rule stops once the objective has settled (relative change < 1e-5 for 10
-# iterations, feasible to 1e-5 of the state scale) instead of letting L-BFGS wander on.
-ARM_OPTIONS: dict[str, object] = {
-    "obj_scaling_factor": OBJ_SCALING,
-    "tol": 1e-6,
-    "constr_viol_tol": 1e-6,
-    "dual_inf_tol": 1e-4,
-    "acceptable_tol": 1e-2,
-    "acceptable_constr_viol_tol": 1e-5,
-    "acceptable_dual_inf_tol": 1e-2,
-    "acceptable_compl_inf_tol": 1e-2,
-    "acceptable_obj_change_tol": 1e-5,
-    "acceptable_iter": 10,
-    "max_iter": 1500,
-}
 TASK_OPTIONS: dict[str, dict[str, object]] = {
     "tracking": {"hessian_approximation": "exact"},  # = the transcription's Gauss-Newton model
     "predictive": {"hessian_approximation": "limited-memory"},
 }
 HESSIAN_LABEL = {"exact": "gauss-newton", "limited-memory": "l-bfgs"}
 FIRST_ATTEMPT_MAX_ITER = 600  # iteration cap of the first Hessian when a fallback follows
-
-
-# ---------------------------------------------------------------- cost terms
-def _cols(traj: Trajectory, names) -> np.ndarray:
-    return np.array([traj.layout.index(n) for n in names])
-
-
-@dataclass
-class SquaredActivation(CostTerm):
-    """scale * sum_i int a_i^2 dt over the muscles (Eq. 6.6; scale = 1/m gives Eq. 6.5's
-    effort).  A quadratic: its Gauss-Newton residuals are exact."""
-
-    scale: float = 1.0
-    name: str = "activation_squared"
-
-    def value_grad(self, traj):
-        cols = _cols(traj, [f"a:{m}" for m in traj.model.muscle_names])
-        a = traj.samples[:, cols]
-        val = self.scale * traj.dt * float(np.sum(a**2))
-        g = np.zeros_like(traj.samples)
-        g[:, cols] = 2.0 * self.scale * traj.dt * a
-        return val, CostGrad(samples=g, T=val / traj.T)  # int ~ dt * sum, dt = T / K
-
-    def residuals(self, traj):
-        cols = _cols(traj, [f"a:{m}" for m in traj.model.muscle_names])
-        K, n = traj.K, len(cols)
-        sample = np.repeat(np.arange(K), n)[:, None]
-        col = np.tile(cols, K)[:, None]
-        return Residuals(sample, col, np.ones(col.shape), np.full(K * n, 2.0 * self.scale * traj.dt))
-
-
-@dataclass
-class AngleTracking(CostTerm):
-    """(scale / C) sum_k int (q_k - ref_k)^2 dt over C tracked joint angles in rad (Eq. 6.5).
-
-    ``targets`` maps a signal column ('q:<joint>') to its reference at every sample."""
-
-    targets: dict[str, np.ndarray]
-    scale: float = 1.0
-    name: str = "tracking"
-
-    def _check(self, traj: Trajectory) -> None:
-        for col, ref in self.targets.items():
-            if len(ref) != traj.K:
-                raise ConfigError(f"tracking target '{col}' has {len(ref)} samples, trajectory {traj.K}")
-
-    def value_grad(self, traj):
-        self._check(traj)
-        c = self.scale / len(self.targets)
-        g = np.zeros_like(traj.samples)
-        val = 0.0
-        for name, ref in self.targets.items():
-            col = traj.layout.index(name)
-            e = traj.samples[:, col] - ref
-            val += c * traj.dt * float(e @ e)
-            g[:, col] += 2.0 * c * traj.dt * e
-        return val, CostGrad(samples=g, T=val / traj.T)
-
-    def residuals(self, traj):
-        K = traj.K
-        cols = _cols(traj, list(self.targets))
-        sample = np.tile(np.arange(K), len(cols))[:, None]
-        col = np.repeat(cols, K)[:, None]
-        w = 2.0 * self.scale / len(cols) * traj.dt
-        return Residuals(sample, col, np.ones(col.shape), np.full(K * len(cols), w))
-
-
-@dataclass
-class DeviceControl(CostTerm):
-    """scale * int u_device^2 dt (controls held over each interval): a regulariser."""
-
-    index: int
-    scale: float = DEVICE_REGULARISATION
-    name: str = "device_control"
-
-    def value_grad(self, traj):
-        u = traj.U[:, self.index]
-        h = traj.T / traj.U.shape[0]
-        val = self.scale * h * float(u @ u)
-        gU = np.zeros_like(traj.U)
-        gU[:, self.index] = 2.0 * self.scale * h * u
-        return val, CostGrad(U=gU, T=val / traj.T)
-
-    def residuals(self, traj):
-        N, nu = traj.U.shape
-        empty = np.zeros((N, 0), dtype=int)
-        return Residuals(empty, empty, np.zeros((N, 0)), np.full(N, 2.0 * self.scale * traj.T / N),
-                         u_index=(np.arange(N) * nu + self.index)[:, None], u_coef=np.ones((N, 1)))
 
 
 # ---------------------------------------------------------------- the problems
@@ -218,9 +115,9 @@ def target_motion(t: np.ndarray, start_deg: dict[str, float] | None = None,
     return {j: min_jerk(t, math.radians(a[j]), math.radians(b[j])) for j in ARM_JOINTS}
 
 
-def substeps_for(n_intervals: int, max_timestep: float = MAX_TIMESTEP) -> int:
-    """Physics steps per interval so that the step is at most ``max_timestep``."""
-    return max(1, math.ceil(DURATION / n_intervals / max_timestep - 1e-9))
+def substeps_for(n_intervals: int) -> int:
+    """Physics steps per interval so that the step is at most ``MAX_TIMESTEP``."""
+    return ocp_substeps_for(n_intervals, round(DURATION / MAX_TIMESTEP))
 
 
 @dataclass
@@ -286,7 +183,7 @@ class ArmCase:
 def _bounds(model: Model, motor: DCMotor | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State bounds (joint ranges, +-MAX_SPEED, activations [0, 1], current +-4 stall) and scale."""
     lo, hi = np.empty(model.nx), np.empty(model.nx)
-    scale = np.concatenate([np.full(model.nq, 0.5), np.full(model.nv, 5.0), np.full(model.na, 0.5)])
+    scale = default_state_scale(model)
     for j, name in enumerate(model.joint_names):
         qi, vi = model.qpos_index(name), model.state_index("qvel", name)
         lo[qi], hi[qi] = model.mj.jnt_range[j]
@@ -299,23 +196,6 @@ def _bounds(model: Model, motor: DCMotor | None) -> tuple[np.ndarray, np.ndarray
         stall = motor.nominal_voltage**2 / motor.resistance
         lo[i], hi[i], scale[i] = -4.0 * stall, 4.0 * stall, stall
     return lo, hi, scale
-
-
-class EndStateShooting(MultipleShooting):
-    """Multiple shooting with bounds on the final node x_N (``Problem`` bounds only x_0)."""
-
-    def __init__(self, problem: Problem, xN_lower: np.ndarray, xN_upper: np.ndarray, **kwargs):
-        if np.any(np.asarray(xN_lower) > np.asarray(xN_upper)):
-            raise ConfigError("final-state bounds inverted")
-        self.xN_lower = np.asarray(xN_lower, float)
-        self.xN_upper = np.asarray(xN_upper, float)
-        super().__init__(problem, **kwargs)
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = super().bounds()
-        lo[self.iX[-1]] = self.xN_lower / self.sx
-        hi[self.iX[-1]] = self.xN_upper / self.sx
-        return lo, hi
 
 
 def arm_problem(case: ArmCase, model: Model, *, nthread: int | None = None
@@ -351,19 +231,19 @@ def arm_problem(case: ArmCase, model: Model, *, nthread: int | None = None
     uhi = model.mj.actuator_ctrlrange[:, 1].copy()
     ulo[model.muscle_ids] = MIN_EXCITATION
     prob = Problem(model=model, n_intervals=N, substeps=S, cost=WeightedCost(terms), x_lower=lo, x_upper=hi,
-                   u_lower=ulo, u_upper=uhi, T_bounds=(DURATION, DURATION), x0_lower=x0_lo, x0_upper=x0_hi,
-                   x_scale=sx, u_scale=np.full(model.nu, 0.5), T_scale=DURATION,
-                   name=f"{case.task} {case.label}")
-    if case.task == "tracking":
-        return MultipleShooting(prob, nthread=nthread), targets
-    xN_lo, xN_hi = lo.copy(), hi.copy()
-    for j in ARM_JOINTS:
-        qi = model.qpos_index(j)
-        xN_lo[qi] = xN_hi[qi] = math.radians(case.end_deg[j])
-        if case.zero_final_velocity:
-            vi = model.state_index("qvel", j)
-            xN_lo[vi] = xN_hi[vi] = 0.0
-    return EndStateShooting(prob, xN_lo, xN_hi, nthread=nthread), targets
+                   u_lower=ulo, u_upper=uhi, T_bounds=(DURATION, DURATION), x_scale=sx,
+                   u_scale=np.full(model.nu, 0.5), T_scale=DURATION, name=f"{case.task} {case.label}")
+    prob.bound_nodes("first", x0_lo, x0_hi)
+    if case.task == "predictive":  # the lift ends at the target posture
+        xN_lo, xN_hi = lo.copy(), hi.copy()
+        for j in ARM_JOINTS:
+            qi = model.qpos_index(j)
+            xN_lo[qi] = xN_hi[qi] = math.radians(case.end_deg[j])
+            if case.zero_final_velocity:
+                vi = model.state_index("qvel", j)
+                xN_lo[vi] = xN_hi[vi] = 0.0
+        prob.bound_nodes("last", xN_lo, xN_hi)
+    return MultipleShooting(prob, nthread=nthread), targets
 
 
 def initial_guess(model: Model, n_intervals: int, activation: float = 0.05,
@@ -626,7 +506,7 @@ def solve_arm(case: ArmCase, *, guess: Guess | None = None, options: dict | None
     attempts = []
     try:
         for n, hessian in enumerate(hessians):
-            opts = {**ARM_OPTIONS, "hessian_approximation": hessian, **options}
+            opts = {**ARM_SOLVER_OPTIONS, "hessian_approximation": hessian, **options}
             if n == 0 and len(hessians) > 1:  # converging runs need < 200 (GN) / 600 (L-BFGS) here
                 opts["max_iter"] = min(int(opts["max_iter"]), FIRST_ATTEMPT_MAX_ITER)
             sol = solve(ms, guess, options=opts, print_every=print_every, stream=stream or sys.stdout,
@@ -726,7 +606,7 @@ def add_arm_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--zero-final-velocity", action="store_true",
                    help="predictive: also impose zero final joint speeds (the seed leaves them free)")
     p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
-    p.add_argument("--max-iter", type=int, default=int(ARM_OPTIONS["max_iter"]), help="IPOPT iteration limit")
+    p.add_argument("--max-iter", type=int, default=int(ARM_SOLVER_OPTIONS["max_iter"]), help="IPOPT iteration limit")
     p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cli)

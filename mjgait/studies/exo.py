@@ -20,7 +20,7 @@ from ..io import atomic_write_text, prepare_output_dir, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS, ankle_exoskeleton
-from ..walking import cost_of_transport, full_stride_guess, gait_measures, stride_cycle, walking_problem
+from ..walking import full_stride_guess, gait_measures, metabolic_cost, stride_cycle, walking_problem
 from .walking import WalkingJob, predict
 
 CASES = {"uni-1": (("r",), 1.0), "uni-2": (("r",), 2.0), "bi-1": (("r", "l"), 1.0), "bi-2": (("r", "l"), 2.0)}
@@ -51,7 +51,7 @@ def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, spe
 
     print("full stride without device", file=stream, flush=True)
     base = full_solve(base_model, full_stride_guess(half, base_model), "no_device")
-    base_rate = cost_of_transport(base, base_model)["metabolic_rate_w"]
+    base_rate = metabolic_cost(base, base_model)["metabolic_rate_w"]
     rows = {"no_device": _row(base, base_model, base_rate)}
     profiles = {}
     for case in cases:
@@ -73,7 +73,7 @@ def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, spe
 
 
 def _row(sol: Solution, model, base_rate: float) -> dict:
-    cot = cost_of_transport(sol, model)
+    cot = metabolic_cost(sol, model)
     cyc = stride_cycle(sol, model, muscles=False)
     row = {"success": sol.success, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
            "metabolic_rate_w": cot["metabolic_rate_w"],

@@ -67,10 +67,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics
-from ..bilevel import Evaluation, optimize
+from ..bilevel import CheckpointStore, Evaluation, make_executor, optimize
 from ..costs import SEED_J11_WEIGHTS, j11
-from ..errors import CheckpointError, ConfigError
-from ..executors import make_executor
+from ..errors import ConfigError
 from ..io import environment, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
@@ -229,17 +228,10 @@ STUDY_PRODUCTS = ("start", "target", "target.tmp", "target_candidates", "trackin
                   LOWER_LEVEL, "summary.json", "convergence.png", "gait.png", "activations.png")
 
 
-def _prepare(out: Path, resume: bool, force: bool) -> None:
-    if (out / "checkpoint.pkl").exists() and not (resume or force):
-        raise CheckpointError(f"{out} holds a checkpoint; use --resume to continue or --force to start over")
-    if force and not resume:
-        for name in STUDY_PRODUCTS:
-            path = out / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            elif path.exists():
-                path.unlink()
-    out.mkdir(parents=True, exist_ok=True)
+def _open(out: Path, resume: bool, force: bool) -> CheckpointStore:
+    """The study's folder: refused if it holds a checkpoint unless resumed or forced; a
+    forced run also loses the products of the old one (STUDY_PRODUCTS)."""
+    return CheckpointStore(out, resume=resume, force=force, products=STUDY_PRODUCTS)
 
 
 # the settings that decide what an evaluation computes (paths left out: --out may be given
@@ -251,21 +243,6 @@ _LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "
 def _lower_level_settings(fitness: GaitFitness) -> dict:
     return {**{k: getattr(fitness, k) for k in _LOWER_LEVEL_KEYS},
             "reference_start": fitness.reference_start is not None, "sd_reference": fitness.sd_reference is not None}
-
-
-def _record_lower_level(out: Path, fitness: GaitFitness, resume: bool) -> None:
-    """Write the lower level's settings beside the checkpoint; a resumed run must use the
-    same ones (its evaluations would otherwise mix two lower levels)."""
-    path = out / LOWER_LEVEL
-    settings = _lower_level_settings(fitness)
-    if resume and path.exists() and (out / "checkpoint.pkl").exists():
-        saved = json.loads(path.read_text())
-        differ = sorted(k for k in settings.keys() | saved.keys() if saved.get(k) != settings.get(k))
-        if differ:
-            detail = ", ".join(f"{k}: {saved.get(k)!r} then, {settings.get(k)!r} now" for k in differ)
-            raise CheckpointError(f"{out} was run with another lower level ({detail}); resume with the same "
-                                  "options, or start over with --force")
-    write_json(path, settings)
 
 
 def _start_solution(out: Path) -> Path:
@@ -322,14 +299,14 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
     metrics.sd_policy(sd_policy)
     _check_weights(lower_level_start, lower, upper, "lower-level start weights")
     _check_starts(starts)
-    _prepare(out, resume, force)
+    store = _open(out, resume, force)
     target_dir = out / "target"
     fitness = GaitFitness(target=str(target_dir / "solution.npz"), store=str(out / "evaluations"),
                           start=str(_start_solution(out)), sd_policy=sd_policy,
                           **_start_fields(starts, target_dir / "solution.npz"),
                           sd_reference=None if sd_reference is None else str(sd_reference),
                           n_intervals=n_intervals, substeps=substeps, speed=speed, variant=variant)
-    _record_lower_level(out, fitness, resume)
+    store.guard(LOWER_LEVEL, _lower_level_settings(fitness))
     warm = _initial_solution(out, lower_level_start, n_intervals, substeps, speed, variant, stream)
     if not (target_dir / "solution.npz").exists():
         print(f"target gait with w* = {list(true_weights)}", file=stream, flush=True)
@@ -389,8 +366,7 @@ def refine_synthetic(out: Path, fitness: GaitFitness, first, true_weights, *, bo
     lower, upper = bounds
     tight = dataclasses.replace(fitness, obj_change_tol=REFINE_OBJ_CHANGE_TOL, max_iter=REFINE_MAX_ITER,
                                 target=str(rdir / "target" / "solution.npz"), store=str(rdir / "evaluations"))
-    rdir.mkdir(parents=True, exist_ok=True)
-    _record_lower_level(rdir, tight, resume)
+    CheckpointStore(rdir, resume=resume).guard(LOWER_LEVEL, _lower_level_settings(tight))
     _refined_target(rdir / "target", tight, Path(fitness.target), true_weights, stream)
     use_mean = bool(first.mean_success) and first.mean_w is not None
     w0 = np.asarray(first.mean_w if use_mean else first.w, float)
@@ -505,12 +481,12 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     model = load_gait(edits=GAIT_VARIANTS[variant])
     read_gait_csv(reference, body_weight_n=model.weight)  # fails early on a bad file
     _check_starts(starts)
-    _prepare(out, resume, force)
+    store = _open(out, resume, force)
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
                           start=str(_start_solution(out)),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
                           variant=variant, **_start_fields(starts, out / "tracking" / "solution.npz"))
-    _record_lower_level(out, fitness, resume)
+    store.guard(LOWER_LEVEL, _lower_level_settings(fitness))
     warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
     tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
                                       variant=variant, reference=reference, print_every=0), stream)

@@ -41,13 +41,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..bilevel import CHECKPOINT, Evaluation, optimize
+from ..bilevel import CheckpointStore, Evaluation, Executor, make_executor, optimize
 from ..costs import CostGrad, CostTerm, Residuals, Trajectory, WeightedCost
-from ..errors import CheckpointError, ConfigError
-from ..executors import Executor, make_executor
+from ..errors import ConfigError
 from ..io import jsonable, prepare_output_dir, write_json
 from ..model import Model, load_model
-from ..ocp import Guess, MultipleShooting, Problem, Solution, solve
+from ..ocp import Guess, MultipleShooting, NodeBounds, Problem, Solution, solve
+from ..ocp.solver import TOY_OPTIONS
 
 __all__ = [
     "TARGET_X1", "TOY_OPTIONS", "W_BOUNDS", "X1_AT_W_ONE", "ControlSquared", "StateSquared",
@@ -64,22 +64,6 @@ RULES = ("exact", "rectangle")
 ACTUATOR = "u"
 LOWER_LEVEL_FILE = "lower_level.json"  # the ToyLowerLevel settings of a run (checked on resume)
 
-# IPOPT for a smooth linear-quadratic toy: exact (Gauss-Newton = true) Hessian and
-# tolerances near round-off, so the lower level adds no error to x(1) that matters.
-TOY_OPTIONS: dict[str, object] = {
-    "hessian_approximation": "exact",
-    "tol": 1e-9,  # the dual infeasibility floor is ~3e-10 (forward-difference Jacobian)
-    "constr_viol_tol": 1e-11,
-    "dual_inf_tol": 1e-9,
-    "compl_inf_tol": 1e-9,
-    "acceptable_tol": 1e-7,
-    "acceptable_constr_viol_tol": 1e-9,
-    "acceptable_dual_inf_tol": 1e-7,
-    "acceptable_compl_inf_tol": 1e-7,
-    "acceptable_obj_change_tol": 1e-12,
-    "acceptable_iter": 5,
-    "max_iter": 200,
-}
 
 
 # ---------------------------------------------------------------------- reference
@@ -248,7 +232,7 @@ def toy_problem(w: float, *, n_intervals: int = N_INTERVALS, substeps: int = SUB
     x0[ia] = 1.0
     return Problem(model=model, n_intervals=n_intervals, substeps=substeps, cost=cost,
                    x_lower=x_lo, x_upper=x_hi, u_lower=np.full(model.nu, -np.inf),
-                   u_upper=np.full(model.nu, np.inf), T_bounds=(1.0, 1.0), x0_lower=x0, x0_upper=x0.copy(),
+                   u_upper=np.full(model.nu, np.inf), T_bounds=(1.0, 1.0), node_bounds=[NodeBounds("first", x0, x0.copy())],
                    x_scale=np.ones(model.nx), u_scale=np.ones(model.nu), T_scale=1.0,
                    name=f"toy w={w:.6g}")
 
@@ -362,17 +346,12 @@ def run_toy(seed: int, out: str | Path, *, popsize: int = 14, maxiter: int = 40,
     """
     lower = ToyLowerLevel() if lower is None else lower
     out = Path(out)
-    settings = jsonable(dataclasses.asdict(lower))
-    settings_path = out / LOWER_LEVEL_FILE
-    if resume and (out / CHECKPOINT).is_file() and settings_path.is_file():
-        saved = json.loads(settings_path.read_text())
-        if saved != json.loads(json.dumps(settings)):
-            raise CheckpointError(f"the checkpoint in {out} was made with lower level {saved}, not {settings}; "
-                                  "resume with the same settings or use force=True")
+    settings = json.loads(json.dumps(jsonable(dataclasses.asdict(lower))))
+    # the lower level a resumed run must share, checked and recorded before any generation
+    CheckpointStore(out, resume=resume, force=force, products=("summary.json",)).guard(LOWER_LEVEL_FILE, settings)
 
     def on_generation(info: object) -> None:
-        """A generation ran: the folder's lower level is this one, an old summary is stale."""
-        write_json(settings_path, settings)
+        """A generation ran: an old summary is stale."""
         (out / "summary.json").unlink(missing_ok=True)
 
     res = optimize(lower, [W_BOUNDS[0]], [W_BOUNDS[1]], out, popsize=popsize, maxiter=maxiter, seed=seed,

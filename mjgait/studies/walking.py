@@ -21,19 +21,18 @@ from ..errors import ConfigError
 from ..io import environment, prepare_output_dir, write_json, write_sto
 from ..model import Model, load_gait
 from ..ocp import Guess, Solution, solve
+from ..ocp.solver import COARSE_OPTIONS
 from ..reference import GaitCycle, read_gait_csv, write_gait_csv
+from ..stride import Stride
 from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS
 from ..walking import (
     DEFAULT_SPEED,
-    cost_of_transport,
     cycle_guess,
     default_guess,
     gait_measures,
     half_cycle_time,
-    is_full_stride,
     map_states,
-    stride_cycle,
-    stride_time,
+    metabolic_cost,
     tracking_targets,
     walking_problem,
 )
@@ -146,15 +145,16 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     from ..viz.figures import activation_figure, convergence_figure, emg_on_off, gait_figure  # noqa: PLC0415
 
     out = prepare_output_dir(job.out)
-    cycle = stride_cycle(sol, model)
+    stride = Stride.from_solution(sol, model.mirror.ctrl)
+    cycle = stride.cycle(model)
     summary = sol.summary()
     summary.update({
-        "speed_m_s": job.speed, "stride_frequency_hz": 1.0 / stride_time(sol),
+        "speed_m_s": job.speed, "stride_frequency_hz": 1.0 / stride.duration,
         "model_variant": job.variant, "model_edits": list(model.edits),
     })
     summary.update(extra)
-    summary["gait"] = gait_measures(cycle, stride_time(sol))
-    summary["gait"].update(cost_of_transport(sol, model))
+    summary["gait"] = gait_measures(cycle, stride.duration)
+    summary["gait"].update(metabolic_cost(sol, model))
     if reference is not None:
         summary.update(quality(cycle, reference))
         summary["reference"] = str(job.reference)
@@ -162,9 +162,9 @@ def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
     sol.save(out / "solution.npz")
     acts = {k: v for k, v in cycle.mean.items() if k.startswith(("act_", "fibre_"))}
     write_gait_csv(cycle, out / "gait_cycle.csv", extra=acts)
-    t, full = sol.full_period(1 if is_full_stride(sol) else 2)
-    coords = {name: full[:, sol.columns.index(f"q:{name}")] for name in model.joint_names}
-    write_sto(out / "motion.sto", t, coords, name="mjgait stride (OpenSim coordinates, rad and m)")
+    coords = {name: stride.col(f"q:{name}") for name in model.joint_names}
+    write_sto(out / "motion.sto", stride.time, coords,
+              name="mjgait stride from right heel strike (OpenSim coordinates, rad and m)")
     status = "converged" if sol.success else f"NOT converged ({sol.message[:40]})"
     gait_figure({"simulation": cycle}, out / "gait.png", reference=reference,
                 title=f"{sol.meta.get('problem', 'walking')} at {job.speed:g} m/s: {status}")
@@ -187,12 +187,6 @@ each finer mesh up to the requested one starts from the previous one's solution,
 searches (on landed main, searched separately, they settled in different gaits, hip range
 50 vs 74 deg).  (A predictive solve on the tracking mesh first, as before, cost 25 s more
 on the compliant model and ended at a higher J: 1.3877 vs 1.3772.)"""
-
-
-COARSE_OPTIONS = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
-"""The pattern tracking and the intermediate meshes only seed the next stage, so their
-noisy tail is cut short (compliant model: tracking 74-78 instead of 102 iterations at
-the same J to 1e-3)."""
 
 
 def mesh_ladder(n_intervals: int) -> list[int]:

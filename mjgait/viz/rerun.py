@@ -65,6 +65,7 @@ import numpy as np
 
 from ..errors import ConfigError, MjgaitError
 from ..model import Model
+from ..stride import Stride
 
 if TYPE_CHECKING:  # rerun (~1 s to import) is imported where used, so building the CLI parser stays fast
     import rerun as rr
@@ -80,7 +81,6 @@ TIME = "time"
 GENERATION = "generation"
 SPAWN = "spawn"  # the value ``--rerun`` takes when given without one
 DEFAULT_PORT = 9876
-STANCE_THRESHOLD_N = 20.0  # as mjgait.walking.stride_cycle: right stance starts where Fz rises through it
 
 _SIDE_COLOURS = {"r": (220, 60, 50, 255), "l": (50, 100, 220, 255)}
 _COM_COLOUR = (30, 30, 30, 255)
@@ -90,57 +90,7 @@ _GRF_AXES = ("foreaft", "lateral", "vertical")
 
 
 # ---------------------------------------------------------------- sample preparation
-@dataclass(frozen=True)
-class _Span:
-    """Samples ready to draw: the stride (or optimised span) with controls and times."""
-
-    samples: np.ndarray  # (K, nsig)
-    ctrl: np.ndarray  # (K, nu) control held over each sample
-    pct: np.ndarray  # (K,) percent of the span
-    time: np.ndarray  # (K,) s from the span's first sample
-    columns: tuple[str, ...]
-
-    def col(self, name: str) -> np.ndarray | None:
-        try:
-            return self.samples[:, self.columns.index(name)]
-        except ValueError:
-            return None
-
-
-def _span(samples: np.ndarray, U: np.ndarray, substeps: int, T: float, columns: Sequence[str],
-          mirror: np.ndarray | None, advance: dict[int, float], ctrl_mirror: np.ndarray | None) -> _Span:
-    """The full stride of a periodic half cycle (continued by its mirror image, rotated to
-    right heel strike), or the samples as they are for other problems."""
-    samples = np.asarray(samples, float)
-    columns = tuple(columns)
-    ctrl = np.repeat(np.asarray(U, float), int(substeps), axis=0)[:samples.shape[0]]
-    dt = T / samples.shape[0]
-    adv = np.zeros(samples.shape[1])
-    for col, rate in advance.items():
-        adv[int(col)] = rate * T
-    if mirror is not None:
-        mirror = np.asarray(mirror, int)
-        samples = np.concatenate([samples, samples[:, mirror] + adv])
-        ctrl = np.concatenate([ctrl, ctrl if ctrl_mirror is None else ctrl[:, ctrl_mirror]])
-        k0 = _heel_strike(samples, columns)
-        if k0:
-            samples = np.concatenate([samples[k0:], samples[:k0] + 2.0 * adv])
-            ctrl = np.roll(ctrl, -k0, axis=0)
-    K = samples.shape[0]
-    return _Span(samples=samples, ctrl=ctrl, pct=100.0 * np.arange(K) / K, time=np.arange(K) * dt,
-                 columns=columns)
-
-
-def _heel_strike(full: np.ndarray, columns: tuple[str, ...]) -> int:
-    """First sample of the right foot's stance (as stride_cycle finds it), 0 if none."""
-    if "grf_r:2" not in columns:
-        return 0
-    from ..walking import _stance_mask  # noqa: PLC0415  (same rule as stride_cycle)
-
-    stance = _stance_mask(-full[:, columns.index("grf_r:2")], STANCE_THRESHOLD_N)
-    if not stance.any() or stance.all():
-        return 0
-    return int(np.flatnonzero(stance & ~np.roll(stance, 1))[0])
+_Span = Stride  # what the drawing code reads: samples, ctrl, pct, time, columns, col()
 
 
 def _ctrl_mirror(model: Model) -> np.ndarray | None:
@@ -537,10 +487,10 @@ class RerunLogger:
             ev = ms.evaluate(y)
             tr = ev.traj
             per = ms.problem.periodicity
-            span = _span(tr.samples, tr.U, tr.substeps, tr.T, ms.layout.columns,
-                         None if per is None else per.sample_perm,
-                         {} if per is None else dict(per.sample_advance),
-                         None if per is None else _ctrl_mirror(model))
+            span = Stride.from_samples(tr.samples, tr.U, tr.substeps, tr.T, ms.layout.columns,
+                                       None if per is None else per.sample_perm,
+                                       {} if per is None else dict(per.sample_advance),
+                                       None if per is None else _ctrl_mirror(model))
             self._log_costs(it, float(ev.cost), ev.parts)
             self._log_world(span, it, with_time=False)
             self.n_refreshes += 1
@@ -565,8 +515,7 @@ class RerunLogger:
         if self.n_calls == 0 and self.n_solutions == 0 and sol.history.get("iteration"):
             self._log_history(sol.history)
         it = self._last_iteration if self._last_iteration is not None else int(sol.iterations)
-        span = _span(sol.samples, sol.U, sol.substeps, sol.T, sol.columns, sol.mirror_columns,
-                     sol.column_advance, _ctrl_mirror(model) if sol.mirror_columns is not None else None)
+        span = Stride.from_solution(sol, _ctrl_mirror(model) if sol.mirror_columns is not None else None)
         self._log_costs(it, float(sol.cost), sol.cost_terms)
         frames = self._log_world(span, it, with_time=True)
         self._log_curves(span, frames)

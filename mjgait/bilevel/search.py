@@ -1,4 +1,4 @@
-"""Upper level of the bilevel identification: CMA-ES over bounded positive cost weights.
+"""The search of the upper level: CMA-ES over bounded positive cost weights.
 
 ``min_w e(x*(w))`` with ``lower <= w <= upper``, where ``evaluate(w, warm_start)`` solves
 the lower level and returns its gait error as an :class:`Evaluation`.  The seed used a
@@ -48,11 +48,17 @@ is independent of the old one in its warm starts too: they come from its own bes
 solution, or the given ``warm_start`` until it has one — a lower level carried over from
 a run stuck far from the optimum would keep the new run on that run's branch of gaits.
 
+Structure.  A :class:`Search` holds the typed, versioned :class:`SearchState` and does
+one generation per :meth:`Search.step` (ask, evaluate on the executor, tell, checkpoint);
+the restart and stall rule is a :class:`RestartPolicy`; the files live in a
+:class:`~mjgait.bilevel.store.CheckpointStore`.  :func:`optimize` runs a search to its
+end and reports a :class:`BilevelResult`; studies compose several searches (stages).
+
 Output folder (``out_dir``):
 
-- ``checkpoint.pkl``: pickled dict (settings, the CMA-ES object, every evaluation, the
-  per-generation history, the best evaluation and its payload, elapsed wall time),
-  replaced atomically after every generation.
+- ``checkpoint.pkl``: the pickled :class:`SearchState` (settings, the CMA-ES object, every
+  evaluation, the per-generation history, the best evaluation and its payload, elapsed
+  wall time), replaced atomically after every generation.
 - ``evaluations.csv`` and ``evaluations.jsonl``: every evaluation so far, one per line.
 - ``progress.log``: one line per generation (also printed when ``verbose``).
 - ``result.json``: summary of a finished run, with the package versions it started under
@@ -60,42 +66,38 @@ Output folder (``out_dir``):
   log warns about: bit-for-bit continuation needs the same versions).
 """
 
+
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
-import io
-import json
 import math
 import numbers
-import os
 import pickle
 import secrets
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import CheckpointError, ConfigError
+from ..errors import CheckpointError, ConfigError
+from ..io import environment
 from .executors import Executor, ProcessExecutor, SerialExecutor, TaskFailure
-from .io import environment
+from .store import CheckpointStore
 
 if TYPE_CHECKING:
     import cma
 
-__all__ = ["BilevelResult", "Evaluation", "GenerationInfo", "Record", "optimize"]
+__all__ = ["BilevelResult", "Evaluation", "GenerationInfo", "Record", "RestartPolicy", "Search", "SearchState",
+           "optimize"]
 
 BOX = 10.0  # CMA-ES searches the scaled log box [0, BOX]^n
-CHECKPOINT = "checkpoint.pkl"
-OUTPUT_FILES = (CHECKPOINT, "evaluations.csv", "evaluations.jsonl", "progress.log", "result.json")
-_FORMAT = 1
+STATE_FORMAT = 2  # SearchState; format 1 was a plain dict (read by SearchState.from_saved)
 _NO_SUCCESS_PENALTY = 1e30  # ranked value of failures while nothing has succeeded yet
-# Settings cma must not take from ``cma_options`` because optimize() owns them.
+# Settings cma must not take from ``cma_options`` because the search owns them.
 _RESERVED_CMA_OPTIONS = {"bounds", "seed", "randn", "popsize", "maxiter", "tolfun", "tolx", "verbose",
                          "verb_disp", "verb_log", "verb_filenameprefix", "signals_filename"}
 # cma's stop criteria that compare f-values: meaningless while every f is a failure's penalty.
@@ -215,7 +217,8 @@ def _float_vector(values: Sequence[float], what: str) -> np.ndarray:
 
 def _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx,
               names, cma_options, restarts=0, incpopsize=2.0, stall=(30, 0.01, 0.05)) -> dict[str, Any]:
-    """Check every argument and return the settings a checkpoint must agree with."""
+    """Check every argument and return the settings a checkpoint must agree with
+    (``restarts`` is checked, not recorded: a resume may change it)."""
     lo = _float_vector(lower, "lower bounds")
     hi = _float_vector(upper, "upper bounds")
     n = lo.size
@@ -380,92 +383,6 @@ def _ranked_values(zs: list[np.ndarray], ws: list[np.ndarray], evals: list[Evalu
     return fs, cand
 
 
-# ---------------------------------------------------------------------- output folder
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write a file so that a crash leaves either the old or the new version, never half."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _json_float(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _write_tables(out: Path, records: list[Record], names: list[str]) -> None:
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(["generation", "index", *(f"w_{s}" for s in names),
-                     "e", "f", "success", "iterations", "wall_s", "message"])
-    for r in records:
-        writer.writerow([r.generation, r.index, *(repr(float(x)) for x in r.w), repr(r.e), repr(r.f),
-                         int(r.success), r.iterations, f"{r.wall_s:.6g}", r.message])
-    _atomic_write(out / "evaluations.csv", text.getvalue().encode())
-    lines = [json.dumps({"generation": r.generation, "index": r.index, "w": [float(x) for x in r.w],
-                         "e": _json_float(r.e), "f": _json_float(r.f), "success": r.success,
-                         "iterations": r.iterations, "wall_s": _json_float(r.wall_s), "message": r.message})
-             for r in records]
-    _atomic_write(out / "evaluations.jsonl", "".join(line + "\n" for line in lines).encode())
-
-
-def _log(out: Path, line: str, verbose: bool) -> None:
-    if verbose:
-        print(line, flush=True)
-    with open(out / "progress.log", "a", encoding="utf-8") as fh:
-        fh.write(line + "\n")
-
-
-def _open_folder(out: Path, resume: bool, force: bool) -> dict[str, Any] | None:
-    """Create the output folder; return the checkpoint to resume from, or None for a fresh run."""
-    if out.exists() and not out.is_dir():
-        raise CheckpointError(f"output path {out} exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CheckpointError(f"cannot create output folder {out}: {exc}") from exc
-    for name in OUTPUT_FILES:  # temporary files of a write that was killed midway
-        for stale in out.glob(f".{name}.*.tmp"):
-            stale.unlink(missing_ok=True)
-    path = out / CHECKPOINT
-    if not path.exists():
-        return None
-    if force and not resume:
-        for name in OUTPUT_FILES:
-            (out / name).unlink(missing_ok=True)
-        return None
-    if not resume:
-        raise CheckpointError(f"{out} already holds a checkpoint; pass resume=True to continue it "
-                              "or force=True to start over")
-    try:
-        with open(path, "rb") as fh:
-            state = pickle.load(fh)
-    except Exception as exc:
-        raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from exc
-    if not isinstance(state, dict) or state.get("format") != _FORMAT:
-        raise CheckpointError(f"{path} is not an mjgait bilevel checkpoint (format {_FORMAT})")
-    return state
-
-
-def _check_resumable(saved: Mapping[str, Any], settings: dict[str, Any], path: Path) -> None:
-    if settings["seed"] is None:  # "the seed of the checkpoint"
-        settings["seed"] = saved["seed"]
-    differ = [k for k in saved if saved[k] != settings.get(k)]
-    if differ:
-        detail = ", ".join(f"{k}: {saved[k]!r} -> {settings.get(k)!r}" for k in differ)
-        raise CheckpointError(f"checkpoint {path} was made with other settings ({detail}); "
-                              "resume with the same settings (maxiter may change) or use force=True")
-
-
 # ---------------------------------------------------------------------- the loop
 def _stop_message(es: cma.CMAEvolutionStrategy, generation: int, maxiter: int, any_success: bool) -> str:
     """Why the current CMA-ES run ends now ('' to go on).  Called exactly once per
@@ -479,30 +396,86 @@ def _stop_message(es: cma.CMAEvolutionStrategy, generation: int, maxiter: int, a
     return "; ".join(f"{k}={v}" for k, v in stop.items())
 
 
-def _stall_message(run_best_e: Sequence[float], sigma: float, stall: tuple[int, float, float]) -> str:
-    """'' unless the run is stuck: its best e improved by less than ``rtol`` (relative) over
-    the last ``generations`` generations while the step size stayed above ``sigma``.
+
+# ---------------------------------------------------------------------- restarts
+@dataclass(frozen=True)
+class RestartPolicy:
+    """IPOP-CMA-ES: up to ``restarts`` times, a run that met cma's termination criteria or
+    stalled is followed by a new run from the start point with the population multiplied
+    by ``incpopsize`` (Auger & Hansen 2005).  Stalled: its best e improved by less than
+    ``rtol`` (relative) over the last ``generations`` generations while the step size
+    stayed above ``sigma`` box units.
 
     A converged run has the first symptom too, but its step size has shrunk; a run whose
     step size stays large while nothing improves sits in a basin it cannot leave
     (measured in Problem 2: one seed of three, flat at e = 7.6e-3 for 60 generations with
     sigma 0.09-0.28, while the two converged seeds had sigma < 0.01 when they went flat).
     """
-    generations, rtol, sigma_min = stall
-    if len(run_best_e) <= generations or not math.isfinite(run_best_e[-1 - generations]):
+
+    restarts: int = 0
+    incpopsize: float = 2.0
+    stall: tuple[int, float, float] = (30, 0.01, 0.05)  # (generations, rtol, sigma)
+
+    def stall_reason(self, run_best_e: Sequence[float], sigma: float) -> str:
+        """'' unless the run is stuck (see the class docstring)."""
+        generations, rtol, sigma_min = self.stall
+        if len(run_best_e) <= generations or not math.isfinite(run_best_e[-1 - generations]):
+            return ""
+        before, now = run_best_e[-1 - generations], run_best_e[-1]
+        if now > (1.0 - rtol) * before and sigma > sigma_min:
+            return (f"stalled (best e {now:.4g} vs {before:.4g} {generations} generations ago, "
+                    f"sigma {sigma:.3g} > {sigma_min:g})")
         return ""
-    before, now = run_best_e[-1 - generations], run_best_e[-1]
-    if now > (1.0 - rtol) * before and sigma > sigma_min:
-        return (f"stalled (best e {now:.4g} vs {before:.4g} {generations} generations ago, "
-                f"sigma {sigma:.3g} > {sigma_min:g})")
-    return ""
+
+    def next_popsize(self, popsize: int) -> int:
+        return max(2, round(popsize * self.incpopsize))
 
 
-def _run_record(state: Mapping[str, Any], reason: str, lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
+# ---------------------------------------------------------------------- state
+@dataclass
+class SearchState:
+    """Everything a search needs to continue bit for bit (pickled as the checkpoint)."""
+
+    settings: dict[str, Any]
+    es: Any  # cma.CMAEvolutionStrategy of the current run
+    environment: dict[str, str] | None = None
+    generation: int = 0  # over all runs
+    records: list[Record] = field(default_factory=list)
+    history: list[GenerationInfo] = field(default_factory=list)
+    best: Record | None = None  # over all runs
+    best_payload: Any = None
+    wall_s: float = 0.0
+    run: int = 0  # 0 for the first CMA-ES run, r after the r-th restart
+    runs: list[dict[str, Any]] = field(default_factory=list)  # finished runs (see _run_record)
+    run_generation: int = 0
+    run_best: Record | None = None
+    run_best_e: list[float] = field(default_factory=list)
+    run_best_payload: Any = None
+    mean_evaluation: tuple | None = None  # (generation, mean w, Evaluation) of the final mean
+    format: int = STATE_FORMAT
+
+    @classmethod
+    def from_saved(cls, saved: Any, path: Path) -> SearchState:
+        """A loaded checkpoint as a SearchState (format 2, or a format-1 dict)."""
+        if isinstance(saved, cls) and saved.format == STATE_FORMAT:
+            return saved
+        if isinstance(saved, dict) and saved.get("format") == 1:
+            known = {f.name for f in dataclasses.fields(cls)} - {"format"}
+            state = cls(**{k: v for k, v in saved.items() if k in known})
+            if "run_generation" not in saved:  # written before restarts existed
+                state.run_generation = state.generation
+                state.run_best = state.best
+                state.run_best_e = [h.best_e for h in state.history]
+                state.run_best_payload = state.best_payload
+            return state
+        raise CheckpointError(f"{path} is not an mjgait bilevel checkpoint (format {STATE_FORMAT})")
+
+
+def _run_record(state: SearchState, reason: str, lo: np.ndarray, hi: np.ndarray) -> dict[str, Any]:
     """What is kept of the current CMA-ES run when it ends (restart or end of the search)."""
-    es = state["es"]
-    return {"run": state["run"], "popsize": es.popsize, "generations": state["run_generation"],
-            "reason": reason, "best": state["run_best"], "payload": state["run_best_payload"],
+    es = state.es
+    return {"run": state.run, "popsize": es.popsize, "generations": state.run_generation,
+            "reason": reason, "best": state.run_best, "payload": state.run_best_payload,
             "mean_w": _to_w(es.result.xfavorite, lo, hi)}
 
 
@@ -511,11 +484,211 @@ def _pick_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return min(runs, key=lambda r: r["best"].e if r["best"] is not None else math.inf)
 
 
+def _json_float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+# ---------------------------------------------------------------------- the search
+class Search:
+    """CMA-ES over ``lower <= w <= upper`` with ``evaluate(w, warm_start) -> Evaluation``,
+    one generation per :meth:`step` (see the module docstring and :func:`optimize`, whose
+    arguments it takes; ``policy`` is the restart rule, ``products`` what ``force`` also
+    removes)."""
+
+    def __init__(self, evaluate: Callable[[np.ndarray, Any], Evaluation], lower: Sequence[float],
+                 upper: Sequence[float], out_dir: str | Path, *, w0=None, sigma0: float = 2.5,
+                 popsize: int | None = None, maxiter: int = 100, seed: int | None = None, tolfun: float = 1e-11,
+                 tolx: float = 1e-11, penalty: float | None = None, policy: RestartPolicy = RestartPolicy(),
+                 warm_start: Any = None, names: Sequence[str] | None = None,
+                 cma_options: Mapping[str, Any] | None = None, resume: bool = False, force: bool = False,
+                 verbose: bool = True, products: Sequence[str] = ()):
+        self.settings = _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx,
+                                  names, cma_options, policy.restarts, policy.incpopsize, policy.stall)
+        if resume and force:
+            raise ConfigError("--resume and --force exclude each other")
+        if not callable(evaluate):
+            raise ConfigError(f"evaluate must be callable, got {type(evaluate).__name__}")
+        self.evaluate = evaluate
+        self.policy = policy
+        self.maxiter = maxiter
+        self.warm_start = warm_start
+        self.lo = np.array(self.settings["lower"])
+        self.hi = np.array(self.settings["upper"])
+        self.store = CheckpointStore(out_dir, resume=resume, force=force, products=products, verbose=verbose)
+        self.versions = environment()  # this session's; a checkpoint keeps those it started under
+        saved = self.store.load()
+        if saved is not None:
+            self.state = SearchState.from_saved(saved, self.store.checkpoint)
+            self._check_resumable(self.state.settings)
+            self.store.write_tables(self.state.records, self.settings["names"])
+            self.store.log(f"resumed after generation {self.state.generation} "
+                           f"({len(self.state.records)} evaluations, seed {self.settings['seed']})")
+            before = self.state.environment
+            if before is not None and before != self.versions:
+                changed = ", ".join(f"{k} {before.get(k)} -> {v}" for k, v in self.versions.items()
+                                    if before.get(k) != v)
+                self.store.log(f"warning: resumed under other versions ({changed}); the continuation need not "
+                               "repeat an uninterrupted run bit for bit")
+        else:
+            if self.settings["seed"] is None:
+                self.settings["seed"] = secrets.randbelow(2**31)
+            es = _new_strategy(self.settings)
+            self.state = SearchState(settings=self.settings, es=es, environment=self.versions)
+            self.store.log(f"start: {len(self.lo)} weights, popsize {es.popsize}, seed {self.settings['seed']}, "
+                           f"sigma0 {self.settings['sigma0']:g}, maxiter {maxiter}")
+        self._t_session = time.perf_counter()
+        self._prior_wall = float(self.state.wall_s)
+        self.stop_reason = ""
+
+    def _check_resumable(self, saved: Mapping[str, Any]) -> None:
+        if self.settings["seed"] is None:  # "the seed of the checkpoint"
+            self.settings["seed"] = saved["seed"]
+        differ = [k for k in saved if saved[k] != self.settings.get(k)]
+        if differ:
+            detail = ", ".join(f"{k}: {saved[k]!r} -> {self.settings.get(k)!r}" for k in differ)
+            raise CheckpointError(f"checkpoint {self.store.checkpoint} was made with other settings ({detail}); "
+                                  "resume with the same settings (the generations may change) or use --force")
+
+    # -------------------------------------------------------------- one generation
+    def _stop(self) -> str:
+        """Why the search stops now ('' to go on); starts a restart run when the policy
+        says so.  cma's stop test runs exactly once per attempt (it has side effects)."""
+        st, policy = self.state, self.policy
+        while True:
+            es = st.es
+            stop = _stop_message(es, st.run_generation, self.maxiter, st.best is not None)
+            if not stop and st.run < policy.restarts:
+                stop = policy.stall_reason(st.run_best_e, float(es.sigma))
+            if (stop and st.run < policy.restarts and st.best is not None
+                    and st.run_generation < self.maxiter):  # the budget of a run ends everything
+                popsize_next = policy.next_popsize(es.popsize)
+                st.runs.append(_run_record(st, stop, self.lo, self.hi))
+                st.run += 1
+                st.es = _new_strategy(self.settings, st.run, popsize_next)
+                st.run_generation, st.run_best, st.run_best_e = 0, None, []
+                st.run_best_payload = None  # an independent run: lower levels start afresh
+                self.store.save(st)
+                self.store.log(f"restart {st.run} after generation {st.generation}: {stop}; popsize {popsize_next}")
+                continue
+            return stop
+
+    def step(self, runner: Executor) -> GenerationInfo | None:
+        """Run one generation on ``runner`` and checkpoint it; None (see ``stop_reason``)
+        once the search has ended."""
+        stop = self._stop()
+        if stop:
+            self.stop_reason = stop
+            return None
+        st = self.state
+        es = st.es
+        generation = st.generation + 1
+        zs = es.ask()
+        ws = [_to_w(z, self.lo, self.hi) for z in zs]
+        warm = st.run_best_payload if st.run_best_payload is not None else self.warm_start
+        results = runner.map(_evaluate_task, [(self.evaluate, w, warm) for w in ws])
+        evals = [_as_evaluation(r) for r in results]
+
+        fs, cand = _ranked_values(zs, ws, evals, st.records, st.best, self.settings["penalty"], self.lo, self.hi)
+        es.tell(zs, fs)
+
+        new = tuple(Record(generation, i, w, v.e, f, v.success, v.iterations, v.wall_s, v.message)
+                    for i, (w, v, f) in enumerate(zip(ws, evals, fs, strict=True)))
+        st.records.extend(new)
+        if cand is not None:
+            st.best, st.best_payload = new[cand], evals[cand].payload
+        top = min((r for r in new if r.success), key=lambda r: r.e, default=None)
+        if top is not None and (st.run_best is None or top.e < st.run_best.e):
+            st.run_best, st.run_best_payload = top, evals[top.index].payload
+        st.run_best_e.append(math.nan if st.run_best is None else st.run_best.e)
+        best = st.best
+        elapsed = self._prior_wall + time.perf_counter() - self._t_session
+        info = GenerationInfo(
+            generation=generation,
+            best_w=None if best is None else best.w,
+            best_e=math.nan if best is None else best.e,
+            mean_w=_to_w(es.result.xfavorite, self.lo, self.hi),
+            sigma=float(es.sigma),
+            evaluations=len(st.records),
+            failures=sum(not r.success for r in st.records),
+            elapsed_s=elapsed,
+            records=new,
+            run=st.run,
+        )
+        st.history.append(info)
+        st.generation, st.wall_s = generation, elapsed
+        st.run_generation += 1
+        self.store.save(st)
+        self.store.write_tables(st.records, self.settings["names"])
+        run_tag = f"  run {st.run} (its best e {st.run_best_e[-1]:.6e})" if st.run else ""
+        self.store.log(f"gen {generation:4d}  best_e {info.best_e:.6e}  sigma {info.sigma:.3e}  "
+                       f"evals {info.evaluations:5d}  fails {info.failures:4d}  elapsed {elapsed:9.1f} s{run_tag}")
+        return info
+
+    # -------------------------------------------------------------- the end
+    def finish(self, runner: Executor, evaluate_mean: bool = True) -> BilevelResult:
+        """Solve the lower level at the final mean of the chosen run (once) and report."""
+        st = self.state
+        lo, hi = self.lo, self.hi
+        runs = [*st.runs, _run_record(st, self.stop_reason, lo, hi)]
+        chosen = _pick_run(runs)
+        mean_w = chosen["mean_w"]
+        done = st.mean_evaluation
+        if evaluate_mean and not (done and done[0] == st.generation and np.array_equal(done[1], mean_w)):
+            # from the chosen run's own best solution (the global best's, for runs recorded before runs kept it)
+            warm = chosen.get("payload", st.best_payload)
+            warm = warm if warm is not None else self.warm_start
+            ev = _as_evaluation(runner.map(_evaluate_task, [(self.evaluate, mean_w, warm)])[0])
+            st.mean_evaluation = (st.generation, mean_w, ev)
+            self.store.save(st)
+            which = f" of run {chosen['run']}" if len(runs) > 1 else ""
+            self.store.log(f"final mean of the distribution{which}: e {ev.e:.6e} "
+                           f"({'converged' if ev.success else 'FAILED'}) at w {mean_w.tolist()}")
+        mean_ev = st.mean_evaluation[2] if (evaluate_mean and st.mean_evaluation) else None
+        best = st.best
+        stop = self.stop_reason
+        result = BilevelResult(
+            w=(best.w if best is not None else mean_w).copy(),
+            e=math.nan if best is None else best.e,
+            success=best is not None,
+            message=stop if best is not None else f"no successful evaluation; {stop}",
+            generations=st.generation,
+            evaluations=len(st.records),
+            failures=sum(not r.success for r in st.records),
+            wall_s=float(st.wall_s),
+            history=list(st.history),
+            records=list(st.records),
+            payload=st.best_payload,
+            seed=self.settings["seed"],
+            out_dir=self.store.out,
+            mean_w=mean_w.copy(),
+            mean_e=math.nan if mean_ev is None else float(mean_ev.e),
+            mean_success=bool(mean_ev is not None and mean_ev.success),
+            mean_payload=None if mean_ev is None else mean_ev.payload,
+            runs=[{"run": r["run"], "popsize": int(r["popsize"]), "generations": int(r["generations"]),
+                   "reason": r["reason"], "best_e": math.nan if r["best"] is None else float(r["best"].e),
+                   "best_w": None if r["best"] is None else r["best"].w.tolist(), "mean_w": r["mean_w"].tolist()}
+                  for r in runs],
+            chosen_run=int(chosen["run"]),
+        )
+        summary = {"w": result.w.tolist(), "names": self.settings["names"], "e": _json_float(result.e),
+                   "success": result.success, "message": result.message, "generations": result.generations,
+                   "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
+                   "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
+                   "mean_success": result.mean_success, "chosen_run": result.chosen_run,
+                   "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs],
+                   "environment": st.environment or self.versions}
+        if summary["environment"] != self.versions:
+            summary["environment_resumed"] = self.versions
+        self.store.write_result(summary)
+        self.store.log(f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}")
+        return result
+
+
 def optimize(
     evaluate: Callable[[np.ndarray, Any], Evaluation],
     lower: Sequence[float],
     upper: Sequence[float],
-    out_dir: str | os.PathLike[str],
+    out_dir: str | Path,
     *,
     w0: Sequence[float] | None = None,
     sigma0: float = 2.5,
@@ -537,6 +710,7 @@ def optimize(
     callback: Callable[[GenerationInfo], None] | None = None,
     verbose: bool = True,
     evaluate_mean: bool = True,
+    products: Sequence[str] = (),
 ) -> BilevelResult:
     """Minimise ``evaluate(w, warm_start).e`` over ``lower <= w <= upper`` with CMA-ES.
 
@@ -552,28 +726,23 @@ def optimize(
     ``popsize`` None is cma's default ``4 + 3 ln n``; ``seed`` None draws one, which is
     recorded.  ``tolfun``/``tolx`` are cma's termination tolerances (``tolx`` in box
     units); further cma options go in ``cma_options``.  A CMA-ES run ends after
-    ``maxiter`` generations or when cma's termination criteria are met.
-
-    Restarts (IPOP-CMA-ES): up to ``restarts`` times, a run that met cma's termination
-    criteria or stalled (see ``stall = (generations, rtol, sigma)``: best e improved by
-    less than ``rtol`` over ``generations`` generations while the step size stayed above
-    ``sigma`` box units) is followed by a new run from ``w0`` and ``sigma0`` with the
-    population multiplied by ``incpopsize``; each run has ``maxiter`` generations.  The
-    result comes from the run with the lowest best e.  With ``restarts=0`` the stall test
-    has no effect.
+    ``maxiter`` generations or when cma's termination criteria are met; ``restarts``,
+    ``incpopsize`` and ``stall`` make the :class:`RestartPolicy`.
 
     ``out_dir`` receives a checkpoint after every generation.  A folder that already
     holds one is refused unless ``resume=True`` (continue it; the other settings must
     match, ``maxiter`` and ``restarts`` may change; without a checkpoint a new run
-    starts) or ``force=True`` (delete this module's files there and start over).
-    ``executor`` defaults to :class:`~mjgait.executors.SerialExecutor`; a given executor
-    is used, not closed.  ``callback(info)`` runs after each generation's checkpoint; an
-    exception from it stops the run and propagates, leaving a resumable checkpoint.
+    starts) or ``force=True`` (delete the search's files and ``products`` there and start
+    over).  ``executor`` defaults to :class:`~mjgait.bilevel.executors.SerialExecutor`; a
+    given executor is used, not closed.  ``callback(info)`` runs after each generation's
+    checkpoint; an exception from it stops the run and propagates, leaving a resumable
+    checkpoint.
     """
-    settings = _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx,
-                         names, cma_options, restarts, incpopsize, stall)
+    policy = RestartPolicy(restarts=restarts, incpopsize=incpopsize, stall=stall)
+    _settings(lower, upper, w0, sigma0, popsize, maxiter, seed, penalty, tolfun, tolx, names, cma_options,
+              restarts, incpopsize, stall)  # every argument checked before the folder is touched
     if resume and force:
-        raise ConfigError("resume=True and force=True exclude each other")
+        raise ConfigError("--resume and --force exclude each other")
     if not callable(evaluate):
         raise ConfigError(f"evaluate must be callable, got {type(evaluate).__name__}")
     if isinstance(executor, ProcessExecutor):  # would otherwise fail every task, quietly
@@ -582,161 +751,15 @@ def optimize(
         except Exception as exc:
             raise ConfigError(f"evaluate and warm_start must be picklable for {executor!r} "
                               f"(a module-level function or class instance): {exc}") from exc
-    out = Path(out_dir)
-    lo, hi = np.array(settings["lower"]), np.array(settings["upper"])
-
-    state = _open_folder(out, resume, force)
-    versions = environment()  # this session's; a checkpoint keeps those it started under
-    if state is not None:
-        _check_resumable(state["settings"], settings, out / CHECKPOINT)
-        _write_tables(out, state["records"], settings["names"])
-        _log(out, f"resumed after generation {state['generation']} "
-                  f"({len(state['records'])} evaluations, seed {settings['seed']})", verbose)
-        before = state.get("environment")
-        if before is not None and before != versions:
-            changed = ", ".join(f"{k} {before.get(k)} -> {v}" for k, v in versions.items() if before.get(k) != v)
-            _log(out, f"warning: resumed under other versions ({changed}); the continuation need not "
-                      "repeat an uninterrupted run bit for bit", verbose)
-    else:
-        if settings["seed"] is None:
-            settings["seed"] = secrets.randbelow(2**31)
-        es = _new_strategy(settings)
-        state = {"format": _FORMAT, "settings": settings, "es": es, "generation": 0, "records": [],
-                 "history": [], "best": None, "best_payload": None, "wall_s": 0.0,
-                 "environment": versions}
-        _log(out, f"start: {len(lo)} weights, popsize {es.popsize}, seed {settings['seed']}, "
-                  f"sigma0 {settings['sigma0']:g}, maxiter {maxiter}", verbose)
-    # Per-run bookkeeping (absent from checkpoints written before restarts existed).
-    state.setdefault("run", 0)
-    state.setdefault("runs", [])  # finished runs: run, popsize, generations, reason, best, mean_w
-    state.setdefault("run_generation", state["generation"])
-    state.setdefault("run_best", state["best"])
-    state.setdefault("run_best_e", [h.best_e for h in state["history"]])
-    state.setdefault("run_best_payload", state["best_payload"])
-
-    records: list[Record] = state["records"]
-    history: list[GenerationInfo] = state["history"]
-    t_session = time.perf_counter()
-    prior_wall = float(state["wall_s"])
+    search = Search(evaluate, lower, upper, out_dir, w0=w0, sigma0=sigma0, popsize=popsize, maxiter=maxiter,
+                    seed=seed, tolfun=tolfun, tolx=tolx, penalty=penalty, policy=policy, warm_start=warm_start,
+                    names=names, cma_options=cma_options, resume=resume, force=force, verbose=verbose,
+                    products=products)
     runner: Executor = SerialExecutor() if executor is None else executor
     with contextlib.ExitStack() as stack:
         if executor is None:
             stack.enter_context(runner)
-        while True:
-            es: cma.CMAEvolutionStrategy = state["es"]
-            stop = _stop_message(es, state["run_generation"], maxiter, state["best"] is not None)
-            if not stop and state["run"] < restarts:
-                stop = _stall_message(state["run_best_e"], float(es.sigma), settings["stall"])
-            if (stop and state["run"] < restarts and state["best"] is not None
-                    and state["run_generation"] < maxiter):  # the budget of a run ends everything
-                popsize_next = max(2, round(es.popsize * settings["incpopsize"]))
-                state["runs"].append(_run_record(state, stop, lo, hi))
-                state["run"] += 1
-                state["es"] = _new_strategy(settings, state["run"], popsize_next)
-                state["run_generation"], state["run_best"], state["run_best_e"] = 0, None, []
-                state["run_best_payload"] = None  # an independent run: lower levels start afresh
-                _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-                _log(out, f"restart {state['run']} after generation {state['generation']}: {stop}; "
-                          f"popsize {popsize_next}", verbose)
-                continue
-            if stop:
-                break
-            generation = state["generation"] + 1
-            zs = es.ask()
-            ws = [_to_w(z, lo, hi) for z in zs]
-            warm = state["run_best_payload"] if state["run_best_payload"] is not None else warm_start
-            results = runner.map(_evaluate_task, [(evaluate, w, warm) for w in ws])
-            evals = [_as_evaluation(r) for r in results]
-
-            fs, cand = _ranked_values(zs, ws, evals, records, state["best"], settings["penalty"], lo, hi)
-            es.tell(zs, fs)
-
-            new = tuple(Record(generation, i, w, v.e, f, v.success, v.iterations, v.wall_s, v.message)
-                        for i, (w, v, f) in enumerate(zip(ws, evals, fs, strict=True)))
-            records.extend(new)
-            if cand is not None:
-                state["best"], state["best_payload"] = new[cand], evals[cand].payload
-            top = min((r for r in new if r.success), key=lambda r: r.e, default=None)
-            if top is not None and (state["run_best"] is None or top.e < state["run_best"].e):
-                state["run_best"], state["run_best_payload"] = top, evals[top.index].payload
-            state["run_best_e"].append(math.nan if state["run_best"] is None else state["run_best"].e)
-            best: Record | None = state["best"]
-            elapsed = prior_wall + time.perf_counter() - t_session
-            info = GenerationInfo(
-                generation=generation,
-                best_w=None if best is None else best.w,
-                best_e=math.nan if best is None else best.e,
-                mean_w=_to_w(es.result.xfavorite, lo, hi),
-                sigma=float(es.sigma),
-                evaluations=len(records),
-                failures=sum(not r.success for r in records),
-                elapsed_s=elapsed,
-                records=new,
-                run=state["run"],
-            )
-            history.append(info)
-            state["generation"], state["wall_s"] = generation, elapsed
-            state["run_generation"] += 1
-            _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-            _write_tables(out, records, settings["names"])
-            run_tag = (f"  run {state['run']} (its best e {state['run_best_e'][-1]:.6e})"
-                       if state["run"] else "")
-            _log(out, f"gen {generation:4d}  best_e {info.best_e:.6e}  sigma {info.sigma:.3e}  "
-                      f"evals {info.evaluations:5d}  fails {info.failures:4d}  elapsed {elapsed:9.1f} s{run_tag}",
-                 verbose)
+        while (info := search.step(runner)) is not None:
             if callback is not None:
                 callback(info)
-        es = state["es"]
-        runs = [*state["runs"], _run_record(state, stop, lo, hi)]
-        chosen = _pick_run(runs)
-        mean_w = chosen["mean_w"]
-        done = state.get("mean_evaluation")
-        if evaluate_mean and not (done and done[0] == state["generation"] and np.array_equal(done[1], mean_w)):
-            # from the chosen run's own best solution (the global best's, for runs recorded before runs kept it)
-            warm = chosen.get("payload", state["best_payload"])
-            warm = warm if warm is not None else warm_start
-            ev = _as_evaluation(runner.map(_evaluate_task, [(evaluate, mean_w, warm)])[0])
-            state["mean_evaluation"] = (state["generation"], mean_w, ev)
-            _atomic_write(out / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-            which = f" of run {chosen['run']}" if len(runs) > 1 else ""
-            _log(out, f"final mean of the distribution{which}: e {ev.e:.6e} "
-                      f"({'converged' if ev.success else 'FAILED'}) at w {mean_w.tolist()}", verbose)
-    mean_ev = state.get("mean_evaluation", (None, None, None))[2] if evaluate_mean else None
-
-    best = state["best"]
-    result = BilevelResult(
-        w=(best.w if best is not None else mean_w).copy(),
-        e=math.nan if best is None else best.e,
-        success=best is not None,
-        message=stop if best is not None else f"no successful evaluation; {stop}",
-        generations=state["generation"],
-        evaluations=len(records),
-        failures=sum(not r.success for r in records),
-        wall_s=float(state["wall_s"]),
-        history=list(history),
-        records=list(records),
-        payload=state["best_payload"],
-        seed=settings["seed"],
-        out_dir=out,
-        mean_w=mean_w.copy(),
-        mean_e=math.nan if mean_ev is None else float(mean_ev.e),
-        mean_success=bool(mean_ev is not None and mean_ev.success),
-        mean_payload=None if mean_ev is None else mean_ev.payload,
-        runs=[{"run": r["run"], "popsize": int(r["popsize"]), "generations": int(r["generations"]),
-               "reason": r["reason"], "best_e": math.nan if r["best"] is None else float(r["best"].e),
-               "best_w": None if r["best"] is None else r["best"].w.tolist(), "mean_w": r["mean_w"].tolist()}
-              for r in runs],
-        chosen_run=int(chosen["run"]),
-    )
-    summary = {"w": result.w.tolist(), "names": settings["names"], "e": _json_float(result.e),
-               "success": result.success, "message": result.message, "generations": result.generations,
-               "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
-               "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
-               "mean_success": result.mean_success, "chosen_run": result.chosen_run,
-               "runs": [{**r, "best_e": _json_float(r["best_e"])} for r in result.runs],
-               "environment": state.get("environment", versions)}
-    if summary["environment"] != versions:
-        summary["environment_resumed"] = versions
-    _atomic_write(out / "result.json", (json.dumps(summary, indent=1) + "\n").encode())
-    _log(out, f"done: {result.message}; best e {result.e:.6e} at w {result.w.tolist()}", verbose)
-    return result
+        return search.finish(runner, evaluate_mean)

@@ -1,0 +1,149 @@
+"""The stride view of a walking solution: one full gait cycle from right heel strike.
+
+A symmetric walking solution optimises half a cycle; its stride is that half followed by
+its mirror image (left <-> right, fore-aft positions advanced by the step).  A full-stride
+solution is its own stride.  Either is rotated so that 0 % is right heel strike: where
+the right foot's vertical force rises through ``STANCE_THRESHOLD_N`` (the start of the
+contiguous run of samples around its force peak).  The outputs (gait_cycle.csv,
+motion.sto), the figures, the metrics and the Rerun recordings all use this one view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Model
+from .reference import GaitCycle
+
+STANCE_THRESHOLD_N = 20.0
+"""Vertical force (N) above which a foot is in stance."""
+
+
+def stance_mask(fz: np.ndarray, threshold: float = STANCE_THRESHOLD_N) -> np.ndarray:
+    """The contiguous (cyclic) run of samples around the force peak above ``threshold``."""
+    fz = np.asarray(fz, dtype=float)
+    n = len(fz)
+    k = int(np.argmax(fz))
+    mask = np.zeros(n, dtype=bool)
+    if fz[k] <= threshold:
+        return mask
+    for start, step in ((k, 1), (k - 1, -1)):
+        i = start
+        while fz[i % n] > threshold and not mask[i % n]:
+            mask[i % n] = True
+            i += step
+    return mask
+
+
+def heel_strike_index(fz_right: np.ndarray, threshold: float = STANCE_THRESHOLD_N) -> int:
+    """First sample of the right foot's stance, 0 if it is never or always in stance."""
+    stance = stance_mask(fz_right, threshold)
+    if not stance.any() or stance.all():
+        return 0
+    return int(np.flatnonzero(stance & ~np.roll(stance, 1))[0])
+
+
+def is_full_stride(sol) -> bool:
+    """Whether a periodic solution spans a full stride (its end continues into its start
+    unmirrored) rather than half a cycle."""
+    perm = sol.mirror_columns
+    return perm is not None and bool(np.all(np.asarray(perm) == np.arange(len(perm))))
+
+
+@dataclass(frozen=True)
+class Stride:
+    """Samples (K, nsig) and the controls acting at each (K, nu) over one stride from right
+    heel strike (or, for a non-periodic solution, over its span as it is)."""
+
+    samples: np.ndarray
+    ctrl: np.ndarray
+    columns: tuple[str, ...]
+    dt: float
+    periodic: bool
+    heel_strike: int  # index of the source period's sample that became sample 0
+
+    @property
+    def K(self) -> int:
+        return self.samples.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """The stride time (s), or the span's duration for a non-periodic solution."""
+        return self.K * self.dt
+
+    @property
+    def pct(self) -> np.ndarray:
+        return 100.0 * np.arange(self.K) / self.K
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.K) * self.dt
+
+    def col(self, name: str) -> np.ndarray | None:
+        try:
+            return self.samples[:, self.columns.index(name)]
+        except ValueError:
+            return None
+
+    @classmethod
+    def from_solution(cls, sol, ctrl_mirror: np.ndarray | None = None, *,
+                      threshold_n: float = STANCE_THRESHOLD_N) -> Stride:
+        """The stride of ``sol`` (a :class:`mjgait.ocp.Solution`); ``ctrl_mirror`` is the
+        model's left/right control permutation (``model.mirror.ctrl``), needed to continue
+        the controls of a half cycle."""
+        return cls.from_samples(sol.samples, sol.U, sol.substeps, sol.T, sol.columns, sol.mirror_columns,
+                                sol.column_advance, ctrl_mirror, threshold_n=threshold_n)
+
+    @classmethod
+    def from_samples(cls, samples, U, substeps: int, T: float, columns, mirror, advance, ctrl_mirror=None, *,
+                     threshold_n: float = STANCE_THRESHOLD_N) -> Stride:
+        """The stride of an optimised span's samples (K, nsig) and controls (N, nu):
+        ``mirror`` is its periodicity's sample permutation (None: not periodic; the
+        identity: a full stride), ``advance`` maps columns to their advance per span / T."""
+        samples = np.asarray(samples, dtype=float)
+        columns = tuple(columns)
+        ctrl = np.repeat(np.asarray(U, dtype=float), int(substeps), axis=0)[:samples.shape[0]]
+        dt = float(T) / samples.shape[0]
+        if mirror is None:
+            return cls(samples, ctrl, columns, dt, periodic=False, heel_strike=0)
+        mirror = np.asarray(mirror, dtype=int)
+        adv = np.zeros(samples.shape[1])
+        for col, rate in advance.items():
+            adv[int(col)] = rate * float(T)
+        if not np.array_equal(mirror, np.arange(len(mirror))):  # half a cycle, continued by its mirror image
+            samples = np.concatenate([samples, samples[:, mirror] + adv])
+            ctrl = np.concatenate([ctrl, ctrl if ctrl_mirror is None else ctrl[:, np.asarray(ctrl_mirror, int)]])
+            adv = 2.0 * adv
+        k0 = heel_strike_index(-samples[:, columns.index("grf_r:2")], threshold_n) if "grf_r:2" in columns else 0
+        if k0:
+            samples = np.concatenate([samples[k0:], samples[:k0] + adv])
+            ctrl = np.roll(ctrl, -k0, axis=0)
+        return cls(samples, ctrl, columns, dt, periodic=True, heel_strike=k0)
+
+    def cycle(self, model: Model, *, muscles: bool = True) -> GaitCycle:
+        """The stride as a GaitCycle: sided joint angles and GRFs (the GRF on the foot),
+        pelvis tilt, and, when ``muscles``, activations ('act_<muscle>') and compliant fibre
+        lengths ('fibre_<muscle>'); device controls and torques ('ctrl_/torque_<device>')."""
+        cols = {c: i for i, c in enumerate(self.columns)}
+        full = self.samples
+        mean: dict[str, np.ndarray] = {}
+        for side in ("r", "l"):
+            for j in ("hip_flexion", "knee_angle", "ankle_angle", "mtp_angle"):
+                if f"q:{j}_{side}" in cols:
+                    mean[f"{j}_{side}"] = full[:, cols[f"q:{j}_{side}"]]
+            mean[f"grf_vertical_{side}"] = -full[:, cols[f"grf_{side}:2"]]
+            mean[f"grf_foreaft_{side}"] = -full[:, cols[f"grf_{side}:0"]]
+        mean["pelvis_tilt"] = full[:, cols["q:pelvis_tilt"]]
+        if muscles:
+            for name in model.muscle_names:
+                mean[f"act_{name}"] = full[:, cols[f"a:{name}"]]
+                if f"l:{name}" in cols:
+                    mean[f"fibre_{name}"] = full[:, cols[f"l:{name}"]]
+        for i in model.device_ids:
+            name = model.actuator_names[i]
+            mean[f"ctrl_{name}"] = self.ctrl[:, i]
+            mean[f"torque_{name}"] = self.ctrl[:, i] * float(model.mj.actuator_gear[i, 0])
+        return GaitCycle(pct=self.pct, mean=mean, body_weight_n=model.weight,
+                         source=f"simulation ({model.name})")
