@@ -10,7 +10,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .errors import ConfigError, MjgaitError
-from .viz.rerun import add_rerun_argument, add_view_parser, logger_from_args
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -46,7 +45,8 @@ def _walking_job(args: argparse.Namespace):
 
     return WalkingJob(out=Path(args.out), speed=args.speed, n_intervals=args.intervals, substeps=args.substeps,
                       variant=args.variant, guess=args.guess, reference=args.reference, nthread=args.threads,
-                      max_iter=args.max_iter, print_every=0 if args.quiet else args.print_every)
+                      max_iter=args.max_iter, print_every=0 if args.quiet else args.print_every,
+                      force=args.force)
 
 
 def _with_logger(args: argparse.Namespace, name: str, run):
@@ -82,11 +82,52 @@ def _report(summary: dict, out) -> None:
     parts = [f"{k}={summary[k]:.4g}" if isinstance(summary.get(k), float) else f"{k}={summary.get(k)}"
              for k in keys if k in summary]
     print("result: " + ", ".join(parts))
-    print(f"wrote {out}/summary.json, solution.npz, gait_cycle.csv, gait.png")
+    if summary.get("success") is False:
+        print("the solver did NOT converge: the files are written, marked success: false; try --max-iter, "
+              "another --guess, or fewer --intervals", file=sys.stderr)
+    print(f"wrote {out}/summary.json, solution.npz, gait_cycle.csv, motion.sto, gait.png")
+
+
+def _check_bilevel(args: argparse.Namespace, experimental: bool) -> None:
+    """Every number and file of a bilevel command, by flag, before any work."""
+    from . import config
+
+    config.integer("--seed", args.seed, minimum=0)
+    config.integer("--generations", args.generations, minimum=1)
+    config.optional_integer("--popsize", args.popsize, minimum=2, maximum=1000)
+    config.integer("--restarts", args.restarts, minimum=0, maximum=20)
+    config.integer("--intervals", args.intervals, minimum=4, maximum=config.max_intervals(args.intervals * 10))
+    config.optional_integer("--substeps", args.substeps, minimum=1, maximum=1000)
+    config.number("--speed", args.speed, minimum=0.2, maximum=3.0, hint="walking speeds are m/s")
+    lo, hi = _bounds(args, experimental)
+    for flag in ("--start-weights",) + (() if experimental else ("--true-weights",)):
+        values = getattr(args, flag[2:].replace("-", "_"))
+        if values is not None:
+            w = config.numbers_list(flag, values, count=4, positive=True)
+            outside = [i for i, v in enumerate(w) if not lo[i] <= v <= hi[i]]
+            if outside:
+                raise ConfigError(f"{flag} {list(w)} lie outside the search box (--lower/--upper) for weight(s) "
+                                  f"{outside}")
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise ConfigError(f"--scheduler must be an address like tcp://host:8786, got {args.scheduler!r}")
+    if experimental:
+        config.reference_file("--reference", args.reference)
+        if args.tolx is not None:
+            config.number("--tolx", args.tolx, positive=True)
+        if args.tolfun is not None:
+            config.number("--tolfun", args.tolfun, positive=True)
+    else:
+        if args.sd_reference is not None:
+            config.reference_file("--sd-reference", args.sd_reference)
+        config.optional_integer("--refine-generations", args.refine_generations, minimum=0)
+    if args.resume and args.force:
+        raise ConfigError("--resume and --force contradict each other; give one")
 
 
 def _bilevel_synthetic(args: argparse.Namespace) -> int:
     from .studies.identify import run_synthetic
+
+    _check_bilevel(args, experimental=False)
 
     logger = logger_from_args(args, None, "bilevel synthetic")
     with logger or contextlib.nullcontext():
@@ -108,6 +149,8 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
 def _bilevel_experimental(args: argparse.Namespace) -> int:
     from .studies.identify import run_experimental
 
+    _check_bilevel(args, experimental=True)
+
     logger = logger_from_args(args, None, "bilevel experimental")
     with logger or contextlib.nullcontext():
         summary = run_experimental(Path(args.out), args.reference, seed=args.seed, maxiter=args.generations,
@@ -127,13 +170,11 @@ def _bounds(args: argparse.Namespace, experimental: bool = False):
     from .studies.identify import DEFAULT_BOUNDS, EXPERIMENTAL_BOUNDS
 
     default = EXPERIMENTAL_BOUNDS if experimental else DEFAULT_BOUNDS
+    from . import config
+
     lo = args.lower if args.lower is not None else list(default[0])
     hi = args.upper if args.upper is not None else list(default[1])
-    if len(lo) != 4 or len(hi) != 4:
-        raise ConfigError("--lower and --upper need 4 comma-separated values (one per J11 weight)")
-    if any(a <= 0 or a >= b for a, b in zip(lo, hi)):
-        raise ConfigError(f"bounds must satisfy 0 < lower < upper, got {lo} .. {hi}")
-    return (tuple(lo), tuple(hi))
+    return config.box("--lower", lo, "--upper", hi, count=4)
 
 
 def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
@@ -177,11 +218,184 @@ def _add_walking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-iter", type=int, default=2000, help="IPOPT iteration limit")
     p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--force", action="store_true", help="replace a result already in --out")
     add_rerun_argument(p)
+
+
+# ---------------------------------------------------------------- Rerun and the viewer
+def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
+    """``--rerun [FILE.rrd|ADDRESS]`` and ``--rerun-every N`` on a solving sub-command."""
+    parser.add_argument(
+        "--rerun", nargs="?", const="spawn", default=None, metavar="FILE.rrd|ADDRESS",
+        help="log the solve to Rerun: alone, spawn a live viewer; FILE.rrd, write a recording; "
+             "otherwise a running viewer's address (HOST:PORT or rerun+http://HOST:PORT/proxy)")
+    parser.add_argument("--rerun-every", type=int, default=10, metavar="N",
+                        help="refresh the Rerun animation every N IPOPT iterations (default 10)")
+
+
+def logger_from_args(args: argparse.Namespace, model, name: str):
+    """The RerunLogger ``--rerun`` asks for, or None without the option."""
+    value = getattr(args, "rerun", None)
+    if value is None:
+        return None
+    from . import config
+    from .viz.rerun import SPAWN, RerunLogger
+
+    every = config.integer("--rerun-every", getattr(args, "rerun_every", 10), minimum=1)
+    value = str(value)
+    if value == SPAWN:
+        return RerunLogger(model, name=name, spawn=True, every=every)
+    if value.lower().endswith(".rrd"):
+        return RerunLogger(model, name=name, path=value, every=every)
+    return RerunLogger(model, name=name, connect=value, every=every)
+
+
+def _view(args: argparse.Namespace) -> int:
+    """``mjgait view FILE.rrd`` opens the viewer; with ``--summary`` prints the entities
+    and their sample counts per timeline instead (headless)."""
+    import subprocess
+
+    from .viz.rerun import open_recording, read_summary, viewer_command
+
+    if args.summary:
+        print(read_summary(args.file).format())
+        return 0
+    open_recording(args.file)  # a clear error before any viewer starts
+    return int(subprocess.call(viewer_command(args.file)))
+
+
+# ---------------------------------------------------------------- arm (chapter 6, one case)
+def _arm(args: argparse.Namespace) -> int:
+    from .studies.arm import run_arm
+
+    summary = run_arm(args.device, args.motor, args.task, Path(args.out), n_intervals=args.intervals,
+                      rotor_inertia=not args.no_rotor_inertia, zero_final_velocity=args.zero_final_velocity,
+                      options={"max_iter": args.max_iter}, nthread=args.threads,
+                      print_every=0 if args.quiet else args.print_every, force=args.force)
+    keys = ("success", "status", "iterations", "wall_s", "mean_activation_pct", "tracking_rms_deg",
+            "peak_device_torque_nm", "peak_voltage_v", "peak_current_a", "peak_rotor_speed_rad_s")
+    parts = [f"{k}={summary[k]:.4g}" if isinstance(summary[k], float) else f"{k}={summary[k]}"
+             for k in keys if k in summary]
+    print("result: " + ", ".join(parts))
+    print(f"wrote {args.out}/summary.json, solution.npz, signals.csv, kinematics.png, activations.png"
+          + (", device.png" if args.device != "na" else ""))
+    return 0 if summary["success"] else 1
+
+
+def _add_arm_parser(sub) -> None:
+    from .arm import DEVICES, MOTORS
+    from .studies.arm import ARM_SOLVER_OPTIONS, DEFAULT_MOTOR, N_INTERVALS, TASKS
+
+    p = sub.add_parser("arm", help="chapter 6: arm26 lifting 1 kg with an elbow device (tracking/predictive)")
+    p.add_argument("--device", required=True, help=f"elbow device: {', '.join(DEVICES)} (na = none)")
+    p.add_argument("--motor", default=None, help=f"DC motor for --device dcm: {', '.join(MOTORS)} "
+                   f"(default {DEFAULT_MOTOR})")
+    p.add_argument("--task", required=True, help=f"{' or '.join(TASKS)}")
+    p.add_argument("--out", required=True, help="output folder (created if needed)")
+    p.add_argument("--intervals", type=int, default=N_INTERVALS, help=f"shooting intervals (default {N_INTERVALS})")
+    p.add_argument("--no-rotor-inertia", action="store_true", help="DCM with J_m = 0 (seed Fig. 6.8)")
+    p.add_argument("--zero-final-velocity", action="store_true",
+                   help="predictive: also impose zero final joint speeds (the seed leaves them free)")
+    p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
+    p.add_argument("--max-iter", type=int, default=int(ARM_SOLVER_OPTIONS["max_iter"]), help="IPOPT iteration limit")
+    p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--force", action="store_true", help="replace a result already in --out")
+    p.set_defaults(func=_arm)
+
+
+# ---------------------------------------------------------------- bilevel toy (Problem 1)
+def _bilevel_toy(args: argparse.Namespace) -> int:
+    from . import config
+    from .bilevel import make_executor
+    from .studies.toy import ToyLowerLevel, run_toy
+
+    config.integer("--seed", args.seed, minimum=0)
+    config.integer("--popsize", args.popsize, minimum=2, maximum=1000)
+    config.integer("--maxiter", args.maxiter, minimum=1)
+    config.integer("--intervals", args.intervals, minimum=2, maximum=100_000)
+    lower = ToyLowerLevel(n_intervals=args.intervals)  # checks the settings before any worker starts
+    with make_executor(args.scheduler) as executor:
+        s = run_toy(args.seed, args.out, popsize=args.popsize, maxiter=args.maxiter, executor=executor,
+                    resume=args.resume, force=args.force, lower=lower, verbose=True)
+    print(f"result: w={s['w']:.8f} |w-1|={s['abs_error']:.2e} x1={s['x1']:.8f} "
+          f"generations={s['generations']} evaluations={s['evaluations']} wall_s={s['wall_s']:.1f}")
+    print(f"wrote {args.out}/summary.json, lower_level.json, checkpoint.pkl, evaluations.csv, progress.log, "
+          "result.json")
+    return 0 if s["success"] else 1
+
+
+def _add_toy_parser(bsub) -> None:
+    from .studies.toy import N_INTERVALS
+
+    p = bsub.add_parser("toy", help="seed Problem 1: identify w of min int (x^2 + w u^2) dt (w* = 1)")
+    p.add_argument("--seed", type=int, default=1, metavar="S", help="CMA-ES seed (default 1)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (checkpoint, tables, summary.json)")
+    p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
+    p.add_argument("--force", action="store_true", help="discard a checkpoint in --out and start over")
+    p.add_argument("--scheduler", default="serial", metavar="ADDRESS",
+                   help="where lower levels run: 'serial' (default), 'local', 'local:N' or a Dask tcp://host:port")
+    p.add_argument("--popsize", type=int, default=14, metavar="N", help="CMA-ES population (default 14, as the seed)")
+    p.add_argument("--maxiter", type=int, default=40, metavar="N", help="generations at most (default 40, as the seed)")
+    p.add_argument("--intervals", type=int, default=N_INTERVALS, metavar="N",
+                   help=f"shooting intervals of the lower level (default {N_INTERVALS}: x(1) bias -2.1e-6)")
+    p.set_defaults(func=_bilevel_toy)
+
+
+# ---------------------------------------------------------------- chapter studies
+def _study(args: argparse.Namespace) -> int:
+    """``mjgait study NAME``: one chapter's study, its table printed and written."""
+    from . import config
+    from .studies import publish
+
+    cases = None if args.cases is None else [c.strip() for c in args.cases.split(",") if c.strip()]
+    intervals = args.intervals
+    if args.name == "survey":
+        from .studies import survey as mod
+
+        if args.reference is None:
+            raise ConfigError("the survey needs --reference (a gait-cycle CSV of means and SDs)")
+        data = mod.run(args.out, args.reference, costs=cases or mod.CASES, n_intervals=intervals or 25,
+                       nthread=args.threads, force=args.force)
+    elif args.name == "exoskeleton":
+        from .studies import exo as mod
+
+        data = mod.run(args.out, cases=cases or tuple(mod.CASES), n_intervals=intervals or 50,
+                       nthread=args.threads, force=args.force)
+    else:
+        from .studies import elbow as mod
+
+        if cases is not None:
+            raise ConfigError("--cases: the elbow study runs all of its cases")
+        data = mod.run(args.out, n_intervals=intervals or mod.N_INTERVALS, nthread=args.threads, force=args.force)
+    text = mod.report(data)
+    print(text)
+    if args.docs is not None:
+        publish(config.existing_file("--docs", args.docs, "Markdown file"), args.name, text)
+        print(f"updated the {args.name} section of {args.docs}")
+    ok = data.get("success", all(r.get("success") for r in data.values() if isinstance(r, dict)))
+    return 0 if ok else 1
+
+
+def _add_study_parser(sub) -> None:
+    p = sub.add_parser("study", help="a chapter's study: survey (ch. 3), exoskeleton (ch. 4), elbow (ch. 6)")
+    p.add_argument("name", choices=("survey", "exoskeleton", "elbow"))
+    p.add_argument("--out", required=True, type=Path, help="output folder (one sub-folder per case)")
+    p.add_argument("--reference", type=Path, default=None, help="survey: gait-cycle CSV for E")
+    p.add_argument("--cases", default=None,
+                   help="comma-separated subset (survey: JT,J1..J13; exoskeleton: uni-1,uni-2,bi-1,bi-2)")
+    p.add_argument("--intervals", type=int, default=None,
+                   help="shooting intervals (default: survey 25 per half cycle, exoskeleton 50 per stride, elbow 50)")
+    p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
+    p.add_argument("--force", action="store_true", help="replace a study result already in --out")
+    p.add_argument("--docs", type=Path, default=None,
+                   help="Markdown file (e.g. docs/results.md) whose section for this study is replaced by the table")
+    p.set_defaults(func=_study)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjgait", description="Predictive simulation of human movement with MuJoCo.")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="summarise a model: DOF, muscles (F0, L0, slack, mass), sensors")
     p.add_argument("model", nargs="?", default="gait2d", help="bundled model name or MJCF path")
@@ -211,12 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tolfun", type=float, default=None, help="CMA-ES stop: flat best e (default 1e-5)")
     _add_bilevel_common(p)
     p.set_defaults(func=_bilevel_experimental)
-    try:
-        from .studies.toy import add_bilevel_toy_parser
-    except ImportError:  # pragma: no cover - during development only
-        pass
-    else:
-        add_bilevel_toy_parser(bsub)
+    _add_toy_parser(bsub)
 
     p = sub.add_parser("track", help="tracking simulation of measured joint angles and GRFs")
     p.add_argument("--weight", type=float, default=None,
@@ -224,10 +433,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_walking_args(p)
     p.set_defaults(func=_track)
 
-    from .studies.arm import add_arm_parser
-
-    add_arm_parser(sub)
-    add_view_parser(sub)
+    _add_arm_parser(sub)
+    _add_study_parser(sub)
+    p = sub.add_parser("view", help="open a Rerun recording (.rrd) in the viewer, or summarise it")
+    p.add_argument("file", type=Path, help="recording written with --rerun FILE.rrd")
+    p.add_argument("--summary", action="store_true",
+                   help="print every entity and its number of samples per timeline (no viewer)")
+    p.set_defaults(func=_view)
     return parser
 
 
@@ -236,15 +448,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except MjgaitError as exc:
-        print(f"mjgait: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("mjgait: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:  # output piped into e.g. `head`: not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt:
+        print(f"mjgait: interrupted; {_kept(args)}", file=sys.stderr)
+        return 130
+    except Exception as exc:  # one line for every error; --debug for the traceback
+        if args.debug:
+            raise
+        print(f"mjgait: {_one_line(exc)}", file=sys.stderr)
+        return 2 if isinstance(exc, MjgaitError) else 1
+
+
+def _kept(args: argparse.Namespace) -> str:
+    """What an interrupted command leaves behind."""
+    out = getattr(args, "out", None)
+    if out is None:
+        return "nothing was written"
+    out = Path(out)
+    if (out / "checkpoint.pkl").is_file():
+        return f"{out}/checkpoint.pkl holds every finished generation; add --resume to continue"
+    if hasattr(args, "resume"):
+        return "no generation had finished, so there is nothing to resume; run it again without --resume"
+    if out.is_dir() and any(out.iterdir()):
+        return f"{out} is as it was before this run"
+    return f"nothing was written to {out}"
+
+
+def _one_line(exc: BaseException) -> str:
+    """``<what>; <what to do>`` for an error that reaches the command line."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, MjgaitError):
+        return text
+    if isinstance(exc, MemoryError):
+        return "out of memory; use fewer --intervals or --threads"
+    if isinstance(exc, OSError):
+        return f"{text}; check the path and its permissions"
+    return (f"unexpected {type(exc).__name__}: {text}; this is a bug in mjgait - rerun with --debug "
+            "and report the traceback")
 
 
 if __name__ == "__main__":

@@ -161,6 +161,9 @@ class _Staging:
         out = self.folder.out
         out.parent.mkdir(parents=True, exist_ok=True)
         self.path = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.new-"))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.path, 0o777 & ~umask)  # mkdtemp's 0700 would make the result private
         return self.path
 
     def __exit__(self, exc_type, exc, tb) -> bool:

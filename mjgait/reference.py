@@ -607,3 +607,50 @@ def required_variables(side: str = "r", bases: Iterable[str] = REQUIRED_VARIABLE
     if side not in SIDES:
         raise ConfigError(f"side must be 'r' or 'l', got {side!r}")
     return tuple(b if b in UNSIDED_ANGLES else f"{b}_{side}" for b in bases)
+
+
+# ---------------------------------------------------------------------- plausibility
+PLAUSIBLE_DEG = {
+    "hip_flexion": (-80.0, 140.0),
+    "knee_angle": (-170.0, 30.0),  # OpenSim sign: flexion negative
+    "ankle_angle": (-90.0, 70.0),
+    "mtp_angle": (-90.0, 90.0),
+    "pelvis_tilt": (-90.0, 90.0),
+    "lumbar": (-90.0, 90.0),
+}
+"""Joint angle ranges (deg) outside of which a "walking" cycle is in the wrong units or
+signs: wide of anything a human joint does, so a real gait never trips them."""
+
+PLAUSIBLE_GRF_BW = {"grf_vertical": (-0.2, 4.0), "grf_foreaft": (-1.5, 1.5)}
+"""Ground reaction force ranges in body weights (walking peaks ~1.2 BW vertical, ~0.25 BW
+fore-aft; running ~3 BW)."""
+
+
+def check_plausible(cycle: GaitCycle, flag: str = "reference") -> None:
+    """Refuse (ConfigError naming the file column) a cycle whose values cannot be walking:
+    non-finite means, angles outside PLAUSIBLE_DEG, GRFs outside PLAUSIBLE_GRF_BW (in
+    body weights; a GRF still in %BW is judged as such)."""
+    for var, values in cycle.mean.items():
+        base = var[: -len("_pctbw")] if var.endswith("_pctbw") else var
+        side = side_of(base)
+        root = base[:-2] if side else base
+        if root in PLAUSIBLE_DEG:
+            column, vals, (lo, hi), unit = f"{var}_deg", np.degrees(values), PLAUSIBLE_DEG[root], "deg"
+        elif root in PLAUSIBLE_GRF_BW:
+            lo, hi = PLAUSIBLE_GRF_BW[root]
+            if var.endswith("_pctbw"):
+                column, vals, unit = f"{base}_pctbw", np.asarray(values), "%BW"
+            elif cycle.body_weight_n is not None:
+                column, vals, unit = f"{base}_pctbw", newton_to_pctbw(values, cycle.body_weight_n), "%BW"
+            else:
+                continue
+            lo, hi = 100 * lo, 100 * hi
+        else:
+            continue
+        where = f"{flag} {cycle.source or 'cycle'}, column {column}"
+        if not np.all(np.isfinite(values)):
+            bad = int(np.count_nonzero(~np.isfinite(values)))
+            raise ConfigError(f"{where}: {bad} of {values.size} values are missing or not finite")
+        if vals.min() < lo or vals.max() > hi:
+            raise ConfigError(f"{where}: values {vals.min():.4g}..{vals.max():.4g} {unit} lie outside the plausible "
+                              f"{lo:g}..{hi:g} {unit} for walking; check the units (deg, %BW) and signs")

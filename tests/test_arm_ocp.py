@@ -226,12 +226,9 @@ def test_short_predictive_solve_meets_the_end_posture():
 
 
 def test_cli_parser_runs_a_case(tmp_path):
-    import argparse
+    from mjgait.cli import build_parser
 
-    from mjgait.studies.arm import add_arm_parser
-
-    parser = argparse.ArgumentParser()
-    add_arm_parser(parser.add_subparsers(dest="command", required=True))
+    parser = build_parser()
     args = parser.parse_args(["arm", "--device", "itm", "--task", "tracking", "--out", str(tmp_path / "cli"),
                               "--intervals", str(N), "--quiet"])
     assert args.func(args) == 0

@@ -353,9 +353,11 @@ def test_existing_checkpoint_is_refused_without_resume_or_force(tmp_path):
         toy_run(tmp_path, maxiter=3, resume=True)
 
 
-def test_resume_without_checkpoint_starts_a_new_run(tmp_path):
-    res = toy_run(tmp_path / "new", maxiter=2, resume=True)
-    assert res.generations == 2
+def test_resume_without_checkpoint_says_there_is_nothing_to_resume(tmp_path):
+    """Issue 16: --resume on a folder without a checkpoint is refused by name, not a silent new run."""
+    with pytest.raises(CheckpointError, match="nothing to resume"):
+        toy_run(tmp_path / "new", maxiter=2, resume=True)
+    assert not (tmp_path / "new" / "checkpoint.pkl").exists()
 
 
 @pytest.mark.parametrize(("lower", "upper", "kwargs", "match"), [

@@ -17,22 +17,22 @@ def _run(capsys, *argv):
 @pytest.mark.parametrize("argv, message", [
     (["predict", "--cost", "J99"], "unknown cost"),
     (["predict", "--weights", "1,2"], "takes 4 weights"),
-    (["predict", "--speed", "9"], "speed"),
-    (["predict", "--intervals", "2"], "at least 4 intervals"),
-    (["predict", "--guess", "/nonexistent/solution.npz"], "guess not found"),
-    (["predict", "--reference", "/nonexistent.csv"], "reference file not found"),
+    (["predict", "--speed", "9"], "--speed must be within"),
+    (["predict", "--intervals", "2"], "--intervals must be at least 4"),
+    (["predict", "--guess", "/nonexistent/solution.npz"], "--guess: solution file not found"),
+    (["predict", "--reference", "/nonexistent.csv"], "--reference: gait-cycle CSV not found"),
     (["track"], "needs --reference"),
-    (["bilevel", "synthetic", "--lower", "1,2"], "4 comma-separated"),
-    (["bilevel", "synthetic", "--lower", "5,5,5,5", "--upper", "1,1,1,1"], "0 < lower < upper"),
-    (["bilevel", "synthetic", "--true-weights", "1,2,3"], "4 weights"),
-    (["bilevel", "synthetic", "--true-weights", "1000,1,1,1"], "outside the bounds"),
+    (["bilevel", "synthetic", "--lower", "1,2"], "--lower takes 4 values"),
+    (["bilevel", "synthetic", "--lower", "5,5,5,5", "--upper", "1,1,1,1"], "--lower must be below --upper"),
+    (["bilevel", "synthetic", "--true-weights", "1,2,3"], "--true-weights takes 4 values"),
+    (["bilevel", "synthetic", "--true-weights", "1000,1,1,1"], "outside the search box"),
     (["bilevel", "experimental", "--reference", "/nonexistent.csv"], "not found"),
 ])
 def test_bad_input_fails_cleanly(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
     rc, err = _run(capsys, *argv, "--out", str(out))
     assert rc != 0
-    assert len(err) == 1 and err[0].startswith("mjgait: error:") and message in err[0], err
+    assert len(err) == 1 and err[0].startswith("mjgait: ") and message in err[0], err
     assert not out.exists()
 
 

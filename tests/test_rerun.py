@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
+from mjgait.cli import add_rerun_argument, build_parser, logger_from_args
 from mjgait.costs import j11
 from mjgait.errors import ConfigError
 from mjgait.ocp import solve
@@ -19,9 +20,6 @@ from mjgait.viz.rerun import (
     TIME,
     RerunLogger,
     _grpc_url,
-    add_rerun_argument,
-    add_view_parser,
-    logger_from_args,
     read_summary,
     viewer_command,
 )
@@ -106,9 +104,7 @@ def test_recorded_values_follow_the_solution(recording, gait):
 
 def test_view_summary_prints_entities(recording, capsys):
     path, _, calls, _ = recording
-    parser = argparse.ArgumentParser(prog="mjgait")
-    add_view_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["view", "--summary", str(path)])
+    args = build_parser().parse_args(["view", "--summary", str(path)])
     assert args.func(args) == 0
     out = capsys.readouterr().out
     for entity in ("/world/bodies/pelvis", "/world/grf/r", "/curves/joint_angles/knee_angle_r",
@@ -120,8 +116,7 @@ def test_view_summary_prints_entities(recording, capsys):
 
 
 def test_view_rejects_missing_and_corrupt_files(tmp_path):
-    parser = argparse.ArgumentParser(prog="mjgait")
-    add_view_parser(parser.add_subparsers(dest="command"))
+    parser = build_parser()
     with pytest.raises(ConfigError, match="no Rerun recording"):
         args = parser.parse_args(["view", "--summary", str(tmp_path / "absent.rrd")])
         args.func(args)

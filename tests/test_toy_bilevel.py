@@ -7,7 +7,6 @@ level min (x(1) − 0.28197)², answer w* = 1 (mjgait.studies.toy).
 
 from __future__ import annotations
 
-import argparse
 import json
 import pickle
 
@@ -21,7 +20,6 @@ from mjgait.studies.toy import (
     TARGET_X1,
     X1_AT_W_ONE,
     ToyLowerLevel,
-    add_bilevel_toy_parser,
     discretisation_study,
     load_toy_model,
     lq_final_state,
@@ -157,13 +155,14 @@ def test_process_executor_gives_the_serial_records(runs, tmp_path):
 
 
 def test_cli_parser(tmp_path, capsys):
-    parser = argparse.ArgumentParser(prog="mjgait bilevel")
-    add_bilevel_toy_parser(parser.add_subparsers(dest="job", required=True))
-    args = parser.parse_args(["toy", "--seed", "4", "--out", str(tmp_path), "--maxiter", "1"])
+    from mjgait.cli import build_parser
+
+    parser = build_parser()
+    args = parser.parse_args(["bilevel", "toy", "--seed", "4", "--out", str(tmp_path), "--maxiter", "1"])
     assert args.scheduler == "serial" and not args.resume and not args.force
     assert args.func(args) == 0
     assert "result: w=" in capsys.readouterr().out
     assert json.loads((tmp_path / "summary.json").read_text())["generations"] == 1
-    args = parser.parse_args(["toy", "--out", str(tmp_path), "--maxiter", "2", "--force"])
+    args = parser.parse_args(["bilevel", "toy", "--out", str(tmp_path), "--maxiter", "2", "--force"])
     assert args.func(args) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["seed"] == 1

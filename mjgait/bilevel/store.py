@@ -43,6 +43,9 @@ class CheckpointStore:
         self.out = Path(out)
         self.resume = bool(resume)
         self.verbose = verbose
+        if resume and not self.has_checkpoint:
+            raise CheckpointError(f"--resume: {self.out} holds no checkpoint, so there is nothing to resume; "
+                                  "run without --resume to start")
         check_writable(self.out)
         remove_stale_temporaries(self.out, OUTPUT_FILES)  # of a write that was killed midway
         if self.has_checkpoint and not (resume or force):

@@ -13,7 +13,10 @@ Every IPOPT option set the package uses is a named profile here (:data:`PROFILES
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -166,6 +169,7 @@ class _Nlp:
         self.last_y: np.ndarray | None = None
         self._y_seen: np.ndarray | None = None
         self.callback_s = 0.0  # wall time inside these callbacks; the rest of a solve is IPOPT's
+        self.interrupted = False  # set by Ctrl-C: the next iteration tells IPOPT to stop
 
     def _timed(self, fn, *args):
         t = time.perf_counter()
@@ -224,7 +228,29 @@ class _Nlp:
             info = {"iteration": iter_count, "objective": obj_value, "inf_pr": inf_pr,
                     "inf_du": inf_du, "mu": mu, "wall_s": wall}
             self.callback(iter_count, info, self.ms, self._y_seen)
-        return True
+        return not self.interrupted
+
+
+@contextlib.contextmanager
+def _stop_on_interrupt(nlp_obj: _Nlp):
+    """While IPOPT runs, Ctrl-C asks it to stop at the end of the current iteration (IPOPT
+    swallows a KeyboardInterrupt raised inside its callbacks); a second Ctrl-C interrupts
+    at once.  Outside the main thread, or where SIGINT is ignored, nothing changes."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, None)):  # e.g. a `cmd &` job
+        yield
+        return
+
+    def handler(signum, frame):
+        if nlp_obj.interrupted:
+            raise KeyboardInterrupt
+        nlp_obj.interrupted = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def solve(problem: Problem | MultipleShooting, guess: Guess, *, options: dict | None = None,
@@ -251,9 +277,13 @@ def solve(problem: Problem | MultipleShooting, guess: Guess, *, options: dict | 
         for k, v in DUAL_WARM_OPTIONS.items():
             if k not in (options or {}):
                 nlp.add_option(k, v)
-        y, info = nlp.solve(y0, lagrange=mult["g"], zl=mult["x_L"], zu=mult["x_U"])
+        with _stop_on_interrupt(nlp_obj):
+            y, info = nlp.solve(y0, lagrange=mult["g"], zl=mult["x_L"], zu=mult["x_U"])
     else:
-        y, info = nlp.solve(y0)
+        with _stop_on_interrupt(nlp_obj):
+            y, info = nlp.solve(y0)
+    if nlp_obj.interrupted:
+        raise KeyboardInterrupt
     wall = time.perf_counter() - t0
     # Where the time went: model evaluations (parallel) vs IPOPT itself (serial).
     timing = {"callbacks_s": nlp_obj.callback_s, "ipopt_s": max(wall - nlp_obj.callback_s, 0.0)}

@@ -44,7 +44,6 @@ G K i - J_m G^2 qacc - b G^2 qvel); voltage = ctrl * V_n, current = act / V_n, r
 
 from __future__ import annotations
 
-import argparse
 import copy
 import csv
 import dataclasses
@@ -57,21 +56,20 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .. import config
 from ..arm import (
     ARM_JOINTS,
     DEFAULT_MOTOR,
     DEVICE,
-    DEVICES,
     ELBOW,
-    MOTORS,
     DCMotor,
     arm_edits,
     get_motor,
     load_arm,
 )
 from ..costs import AngleTracking, CostTerm, DeviceControl, SquaredActivation, WeightedCost
-from ..errors import CheckpointError, ConfigError
-from ..io import atomic_write_text, prepare_output_dir, write_json
+from ..errors import ConfigError
+from ..io import ResultFolder, atomic_write_text, write_json
 from ..model import Model
 from ..ocp import Guess, MultipleShooting, Problem, Solution, default_state_scale, solve
 from ..ocp import substeps_for as ocp_substeps_for
@@ -140,8 +138,7 @@ class ArmCase:
         if not isinstance(self.task, str) or self.task not in TASKS:
             raise ConfigError(f"unknown task {self.task!r}; choose one of {', '.join(TASKS)}")
         arm_edits(self.device, self.motor)  # names the unknown device or motor
-        if not isinstance(self.n_intervals, int) or self.n_intervals < 5:
-            raise ConfigError(f"need at least 5 intervals, got {self.n_intervals!r}")
+        config.integer("--intervals", self.n_intervals, minimum=5, maximum=2000)
         if not self.rotor_inertia and self.device != "dcm":
             raise ConfigError("rotor inertia applies to device 'dcm' only")
         if self.zero_final_velocity and self.task != "predictive":
@@ -549,21 +546,29 @@ def adapt_guess(guess: Guess, model: Model, n_intervals: int) -> Guess:
 def run_arm(device: str, motor: str | DCMotor | None, task: str, out: str | Path, *,
             n_intervals: int = N_INTERVALS, rotor_inertia: bool = True, zero_final_velocity: bool = False,
             tracking_weight: float = TRACKING_WEIGHT, guess: Guess | None = None, options: dict | None = None,
-            nthread: int | None = None, print_every: int = 0, stream=None) -> dict:
+            nthread: int | None = None, print_every: int = 0, force: bool = False, stream=None) -> dict:
     """Solve one chapter-6 case and write summary.json, solution.npz/.json, signals.csv and
     figures (kinematics, activations, device, convergence) into ``out``; returns the summary.
 
-    Unknown device/motor/task names and bad settings raise ConfigError before anything is
-    written.  A solve that does not converge is written too, marked ``success: false``.
+    Unknown device/motor/task names, bad settings and an ``out`` that holds a result
+    (unless ``force``) raise before any solve; the files are staged and moved into place.  A solve that does not converge is written too, marked ``success: false``.
     """
     case = ArmCase(device=device, motor=motor, task=task, n_intervals=n_intervals, rotor_inertia=rotor_inertia,
                    zero_final_velocity=zero_final_velocity, tracking_weight=tracking_weight)
     case.check()
-    if Path(out).exists() and not Path(out).is_dir():
-        raise CheckpointError(f"output path {out} exists and is not a folder")
+    config.threads("--threads", nthread)
+    config.integer("--print-every", print_every, minimum=0)
+    if options and "max_iter" in options:
+        config.integer("--max-iter", options["max_iter"], minimum=0)
+    folder = ResultFolder(out, force=force, what="an arm result")
     t0 = time.perf_counter()
     res = solve_arm(case, guess=guess, options=options, nthread=nthread, print_every=print_every, stream=stream)
-    out = prepare_output_dir(out)
+    with folder.staging() as staged:
+        _write_arm(staged, case, res, t0)
+    return res.summary
+
+
+def _write_arm(out: Path, case: ArmCase, res: ArmResult, t0: float) -> None:
     res.solution.meta.update({"device": case.device, "motor": case.motor_label, "task": case.task})
     res.solution.save(out / "solution.npz")
     write_signals_csv(out / "signals.csv", res.model, res.signals, res.targets)
@@ -574,40 +579,5 @@ def run_arm(device: str, motor: str | DCMotor | None, task: str, out: str | Path
     convergence_figure(res.solution.history, out / "convergence.png")
     res.summary["wall_total_s"] = time.perf_counter() - t0
     write_json(out / "summary.json", res.summary)
-    return res.summary
 
 
-# ---------------------------------------------------------------- command line
-def _cli(args: argparse.Namespace) -> int:
-    summary = run_arm(args.device, args.motor, args.task, Path(args.out), n_intervals=args.intervals,
-                      rotor_inertia=not args.no_rotor_inertia, zero_final_velocity=args.zero_final_velocity,
-                      options={"max_iter": args.max_iter}, nthread=args.threads,
-                      print_every=0 if args.quiet else args.print_every)
-    keys = ("success", "status", "iterations", "wall_s", "mean_activation_pct", "tracking_rms_deg",
-            "peak_device_torque_nm", "peak_voltage_v", "peak_current_a", "peak_rotor_speed_rad_s")
-    parts = [f"{k}={summary[k]:.4g}" if isinstance(summary[k], float) else f"{k}={summary[k]}"
-             for k in keys if k in summary]
-    print("result: " + ", ".join(parts))
-    print(f"wrote {args.out}/summary.json, solution.npz, signals.csv, kinematics.png, activations.png"
-          + (", device.png" if args.device != "na" else ""))
-    return 0 if summary["success"] else 1
-
-
-def add_arm_parser(subparsers) -> argparse.ArgumentParser:
-    """Register ``mjgait arm``: one chapter-6 case (device, motor, task) solved and written."""
-    p = subparsers.add_parser("arm", help="chapter 6: arm26 lifting 1 kg with an elbow device (tracking/predictive)")
-    p.add_argument("--device", required=True, help=f"elbow device: {', '.join(DEVICES)} (na = none)")
-    p.add_argument("--motor", default=None, help=f"DC motor for --device dcm: {', '.join(MOTORS)} "
-                   f"(default {DEFAULT_MOTOR})")
-    p.add_argument("--task", required=True, help=f"{' or '.join(TASKS)}")
-    p.add_argument("--out", required=True, help="output folder (created if needed)")
-    p.add_argument("--intervals", type=int, default=N_INTERVALS, help=f"shooting intervals (default {N_INTERVALS})")
-    p.add_argument("--no-rotor-inertia", action="store_true", help="DCM with J_m = 0 (seed Fig. 6.8)")
-    p.add_argument("--zero-final-velocity", action="store_true",
-                   help="predictive: also impose zero final joint speeds (the seed leaves them free)")
-    p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
-    p.add_argument("--max-iter", type=int, default=int(ARM_SOLVER_OPTIONS["max_iter"]), help="IPOPT iteration limit")
-    p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(func=_cli)
-    return p

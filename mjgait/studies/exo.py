@@ -16,7 +16,7 @@ import numpy as np
 
 from ..costs import SEED_J11_WEIGHTS, j11
 from ..errors import ConfigError
-from ..io import atomic_write_text, prepare_output_dir, write_json
+from ..io import ResultFolder, atomic_write_text, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS, ankle_exoskeleton
@@ -27,24 +27,36 @@ CASES = {"uni-1": (("r",), 1.0), "uni-2": (("r",), 2.0), "bi-1": (("r", "l"), 1.
 SEED_REDUCTION_PCT = {"uni-1": 16.0, "uni-2": 45.0, "bi-1": 21.0, "bi-2": 52.0}
 
 
-def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 1.3,
-                    weights=SEED_J11_WEIGHTS, variant: str = DEFAULT_GAIT_VARIANT, max_iter: int = 1500, stream=None) -> dict:
+def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 1.3,
+        weights=SEED_J11_WEIGHTS, variant: str = DEFAULT_GAIT_VARIANT, max_iter: int = 1500,
+        nthread: int | None = None, force: bool = False, stream=None) -> dict:
+    """The no-device baseline and each case of ``cases`` into ``out``; writes
+    exoskeleton.json / .md and exo_torque.png; returns the rows by case."""
+    from .. import config  # noqa: PLC0415
+
     stream = stream or sys.stdout
     unknown = [c for c in cases if c not in CASES]
-    if unknown:
-        raise ConfigError(f"unknown exoskeleton case(s) {unknown}; known: {', '.join(CASES)}")
-    out = prepare_output_dir(out)
+    if unknown or not cases:
+        raise ConfigError(f"--cases: unknown {', '.join(unknown) or '(none given)'}; known: {', '.join(CASES)}")
+    config.integer("--intervals", n_intervals, minimum=8, maximum=config.max_intervals(n_intervals * 12))
+    config.integer("--max-iter", max_iter, minimum=0)
+    config.threads("--threads", nthread)
+    config.numbers_list("--weights", weights, count=4, positive=True)
+    folder = ResultFolder(out, force=force, what="an exoskeleton study")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     base_model = load_gait(edits=GAIT_VARIANTS[variant])
     half_dir = out / "half_cycle"
     if not (half_dir / "solution.npz").exists():
         print("symmetric half cycle without device (built-in guess)", file=stream, flush=True)
-        predict(WalkingJob(out=half_dir, speed=speed, variant=variant, print_every=0), "J11", list(weights))
+        predict(WalkingJob(out=half_dir, speed=speed, variant=variant, nthread=nthread, print_every=0, force=True),
+                "J11", list(weights))
     half = Solution.load(half_dir / "solution.npz")
 
     def full_solve(model, guess, label):
         prob = walking_problem(model, j11(list(weights)), speed=speed, n_intervals=n_intervals, symmetric=False,
                                name=label)
-        sol = solve(prob, guess.resampled(n_intervals), print_every=0, options={"max_iter": max_iter},
+        sol = solve(prob, guess.resampled(n_intervals), print_every=0, options={"max_iter": max_iter}, nthread=nthread,
                     meta={"problem": label})
         sol.save(out / label / "solution.npz")
         return sol
@@ -66,9 +78,13 @@ def run_exoskeleton(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, spe
                                                 for s in sides})
         print("   ", {k: round(v, 3) if isinstance(v, float) else v for k, v in rows[case].items()}, file=stream,
               flush=True)
-    write_json(out / "exoskeleton.json", rows)
-    atomic_write_text(out / "exoskeleton.md", results_table(rows))
     _figure(out / "exo_torque.png", profiles)
+    with folder.staging() as staged:
+        write_json(staged / "exoskeleton.json", rows)
+        atomic_write_text(staged / "exoskeleton.md", report(rows))
+        write_json(staged / "summary.json", {"study": "exoskeleton", "n_intervals": n_intervals,
+                                             "weights": list(weights), "variant": variant,
+                                             "success": all(r["success"] for r in rows.values())})
     return rows
 
 
@@ -109,7 +125,7 @@ def _figure(path: Path, profiles: dict) -> None:
     plt.close(fig)
 
 
-def results_table(rows: dict) -> str:
+def report(rows: dict) -> str:
     """The study's Markdown table: one row per case, "—" where a case has no such value."""
     lines = ["| case | converged | net metabolic rate (W) | reduction vs no device | seed | peak torque (N·m/kg) "
              "| peak at (% cycle) |", "|---|---|---|---|---|---|---|"]

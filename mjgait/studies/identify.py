@@ -212,9 +212,9 @@ class GaitFitness:
 
 
 def _check_weights(w, lower, upper, what: str) -> None:
-    w = np.asarray(w, float)
-    if w.shape != (4,):
-        raise ConfigError(f"{what} must have 4 weights, got {len(w)}")
+    from .. import config  # noqa: PLC0415
+
+    w = np.asarray(config.numbers_list(what, w, count=4, positive=True))
     if np.any(w < np.asarray(lower)) or np.any(w > np.asarray(upper)):
         raise ConfigError(f"{what} {list(w)} lie outside the bounds {list(lower)}..{list(upper)}")
 
@@ -257,7 +257,7 @@ def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, spe
     if not (path / "solution.npz").exists():
         print(f"lower level at the start weights {[round(float(v), 4) for v in w0]} (built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=path, speed=speed, n_intervals=n_intervals, substeps=substeps, variant=variant,
-                           print_every=0), "J11", list(w0))
+                           print_every=0, force=True), "J11", list(w0))
     return path / "solution.npz"
 
 
@@ -312,7 +312,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
         print(f"target gait with w* = {list(true_weights)}", file=stream, flush=True)
         _make_target(target_dir, true_weights, Path(warm).parent,
                      WalkingJob(out=target_dir, speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                variant=variant, print_every=0, nthread=1, max_iter=500), stream)
+                                variant=variant, print_every=0, force=True, nthread=1, max_iter=500), stream)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
@@ -472,14 +472,14 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     """
     stream = stream or sys.stdout
     out = Path(out)
-    reference = Path(reference)
-    if not reference.is_file():
-        raise ConfigError(f"reference file not found: {reference}")
+    from .. import config  # noqa: PLC0415
+
+    reference = config.existing_file("--reference", reference, "gait-cycle CSV")
     lower, upper = bounds
     _check_weights(start_weights, lower, upper, "start weights")
     metrics.sd_policy(sd_policy)
     model = load_gait(edits=GAIT_VARIANTS[variant])
-    read_gait_csv(reference, body_weight_n=model.weight)  # fails early on a bad file
+    config.reference_file("--reference", reference, body_weight_n=model.weight)  # fails early on a bad file
     _check_starts(starts)
     store = _open(out, resume, force)
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
@@ -489,7 +489,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     store.guard(LOWER_LEVEL, _lower_level_settings(fitness))
     warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
     tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                      variant=variant, reference=reference, print_every=0), stream)
+                                      variant=variant, reference=reference, print_every=0, force=True), stream)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
@@ -510,7 +510,7 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
         comparisons["bilevel"] = _compare(best, model, reference)
     comparisons["tracking"] = {k: tsum.get(k) for k in ("success", "e", "E_kinematics_sd", "E_grf_sd")}
     jsol, jsum = predict(WalkingJob(out=out / "effort_j2", speed=speed, n_intervals=n_intervals, substeps=substeps,
-                                    variant=variant, reference=reference, print_every=0, guess=Path(warm).parent),
+                                    variant=variant, reference=reference, print_every=0, force=True, guess=Path(warm).parent),
                          "J2")
     comparisons["effort_j2"] = {k: jsum.get(k) for k in ("success", "e", "E_kinematics_sd", "E_grf_sd")}
     summary["comparisons"] = comparisons

@@ -29,7 +29,6 @@ iterations (~25 ms at N = 100).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -41,7 +40,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..bilevel import CheckpointStore, Evaluation, Executor, make_executor, optimize
+from ..bilevel import CheckpointStore, Evaluation, Executor, optimize
 from ..costs import CostGrad, CostTerm, Residuals, Trajectory, WeightedCost
 from ..errors import ConfigError
 from ..io import jsonable, prepare_output_dir, write_json
@@ -51,7 +50,7 @@ from ..ocp.solver import TOY_OPTIONS
 
 __all__ = [
     "TARGET_X1", "TOY_OPTIONS", "W_BOUNDS", "X1_AT_W_ONE", "ControlSquared", "StateSquared",
-    "ToyLowerLevel", "add_bilevel_toy_parser", "discretisation_study", "final_state", "load_toy_model",
+    "ToyLowerLevel", "discretisation_study", "final_state", "load_toy_model",
     "lq_final_state", "run_toy", "solve_toy", "toy_guess", "toy_problem",
 ]
 
@@ -374,31 +373,3 @@ def run_toy(seed: int, out: str | Path, *, popsize: int = 14, maxiter: int = 40,
     return summary
 
 
-# ---------------------------------------------------------------------- command line
-def _toy_command(args: argparse.Namespace) -> int:
-    lower = ToyLowerLevel(n_intervals=args.intervals)  # checks the settings before any worker starts
-    with make_executor(args.scheduler) as executor:
-        s = run_toy(args.seed, args.out, popsize=args.popsize, maxiter=args.maxiter, executor=executor,
-                    resume=args.resume, force=args.force, lower=lower, verbose=True)
-    print(f"result: w={s['w']:.8f} |w-1|={s['abs_error']:.2e} x1={s['x1']:.8f} "
-          f"generations={s['generations']} evaluations={s['evaluations']} wall_s={s['wall_s']:.1f}")
-    print(f"wrote {args.out}/summary.json, lower_level.json, checkpoint.pkl, evaluations.csv, progress.log, "
-          "result.json")
-    return 0 if s["success"] else 1
-
-
-def add_bilevel_toy_parser(bilevel_subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``toy [--seed S] --out DIR [--resume] [--force] [--scheduler ADDRESS]``."""
-    p = bilevel_subparsers.add_parser("toy", help="seed Problem 1: identify w of min int (x^2 + w u^2) dt (w* = 1)")
-    p.add_argument("--seed", type=int, default=1, metavar="S", help="CMA-ES seed (default 1)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder (checkpoint, tables, summary.json)")
-    p.add_argument("--resume", action="store_true", help="continue the checkpoint in --out")
-    p.add_argument("--force", action="store_true", help="discard a checkpoint in --out and start over")
-    p.add_argument("--scheduler", default="serial", metavar="ADDRESS",
-                   help="where lower levels run: 'serial' (default), 'local', 'local:N' or a Dask tcp://host:port")
-    p.add_argument("--popsize", type=int, default=14, metavar="N", help="CMA-ES population (default 14, as the seed)")
-    p.add_argument("--maxiter", type=int, default=40, metavar="N", help="generations at most (default 40, as the seed)")
-    p.add_argument("--intervals", type=int, default=N_INTERVALS, metavar="N",
-                   help=f"shooting intervals of the lower level (default {N_INTERVALS}: x(1) bias -2.1e-6)")
-    p.set_defaults(func=_toy_command)
-    return p

@@ -18,7 +18,7 @@ import numpy as np
 from .. import metrics
 from ..costs import Effort, Track, WeightedCost, make_cost
 from ..errors import ConfigError
-from ..io import environment, prepare_output_dir, write_json, write_sto
+from ..io import ResultFolder, environment, write_json, write_sto
 from ..model import Model, load_gait
 from ..ocp import Guess, Solution, solve
 from ..ocp.solver import COARSE_OPTIONS
@@ -40,7 +40,13 @@ from ..walking import (
 
 @dataclass
 class WalkingJob:
-    """Settings shared by predict and track (validated by :meth:`check`)."""
+    """Settings shared by predict and track.
+
+    Numbers and names are validated on construction (ConfigError naming the CLI flag);
+    :meth:`check` also reads the input files (guess, reference) and proves the output
+    folder writable and free of an earlier result (unless ``force``), so that every bad
+    input fails in seconds, before a solve.
+    """
 
     out: Path
     speed: float = DEFAULT_SPEED
@@ -52,20 +58,41 @@ class WalkingJob:
     nthread: int | None = None
     max_iter: int = 2000
     print_every: int = 10
+    force: bool = False
     options: dict = field(default_factory=dict)
     callback: object = None  # IterationCallback, e.g. a Rerun logger
 
-    def check(self) -> None:
-        if self.variant not in GAIT_VARIANTS:
-            raise ConfigError(f"unknown model variant '{self.variant}'; known: {', '.join(GAIT_VARIANTS)}")
-        if not (np.isfinite(self.speed) and 0.2 <= self.speed <= 3.0):
-            raise ConfigError(f"speed must be within 0.2..3.0 m/s, got {self.speed}")
-        if self.n_intervals < 4:
-            raise ConfigError(f"need at least 4 intervals, got {self.n_intervals}")
-        if self.guess is not None and not _solution_path(self.guess).is_file():
-            raise ConfigError(f"guess not found: {self.guess}")
-        if self.reference is not None and not Path(self.reference).is_file():
-            raise ConfigError(f"reference file not found: {self.reference}")
+    def __post_init__(self) -> None:
+        from .. import config  # noqa: PLC0415
+        from ..walking import substeps_for  # noqa: PLC0415
+
+        self.out = Path(self.out)
+        config.choice("--variant", self.variant, tuple(GAIT_VARIANTS))
+        self.speed = config.number("--speed", self.speed, minimum=0.2, maximum=3.0, hint="walking speeds are m/s")
+        self.substeps = config.optional_integer("--substeps", self.substeps, minimum=1, maximum=1000)
+        self.n_intervals = config.integer("--intervals", self.n_intervals, minimum=4)
+        steps = self.n_intervals * (self.substeps or substeps_for(self.n_intervals))
+        limit = config.max_intervals(steps)
+        if self.n_intervals > limit:
+            raise ConfigError(f"--intervals {self.n_intervals} would need more than half of this machine's memory "
+                              f"(at most {limit} intervals here)")
+        self.nthread = config.threads("--threads", self.nthread)
+        self.max_iter = config.integer("--max-iter", self.max_iter, minimum=0)
+        self.print_every = config.integer("--print-every", self.print_every, minimum=0)
+        if self.guess is not None:
+            self.guess = Path(self.guess)
+        if self.reference is not None:
+            self.reference = Path(self.reference)
+
+    def check(self) -> ResultFolder:
+        """Read the inputs, claim the output folder; the folder to stage the result in."""
+        from .. import config  # noqa: PLC0415
+
+        if self.guess is not None:
+            config.solution_file("--guess", self.guess)
+        if self.reference is not None:
+            config.reference_file("--reference", self.reference)
+        return ResultFolder(self.out, force=self.force, what="a walking result")
 
     def model(self) -> Model:
         return load_gait(edits=GAIT_VARIANTS[self.variant])
@@ -139,12 +166,19 @@ def quality(cycle: GaitCycle, reference: GaitCycle) -> dict:
 
 
 def write_outputs(job: WalkingJob, sol: Solution, model: Model, extra: dict,
-                  reference: GaitCycle | None) -> dict:
-    """summary.json, solution.npz, gait_cycle.csv, gait.png (+ convergence.png)."""
+                  reference: GaitCycle | None, folder: ResultFolder | None = None) -> dict:
+    """summary.json, solution.npz, gait_cycle.csv, motion.sto and figures, staged in a
+    sibling folder that replaces ``job.out`` only once every file is written."""
+    folder = folder or ResultFolder(job.out, force=job.force, what="a walking result")
+    with folder.staging() as out:
+        return _write_outputs(out, job, sol, model, extra, reference)
+
+
+def _write_outputs(out: Path, job: WalkingJob, sol: Solution, model: Model, extra: dict,
+                   reference: GaitCycle | None) -> dict:
     from ..model import MUSCLE_GROUPS  # noqa: PLC0415
     from ..viz.figures import activation_figure, convergence_figure, emg_on_off, gait_figure  # noqa: PLC0415
 
-    out = prepare_output_dir(job.out)
     stride = Stride.from_solution(sol, model.mirror.ctrl)
     cycle = stride.cycle(model)
     summary = sol.summary()
@@ -226,7 +260,7 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
 def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=None) -> tuple[Solution, dict]:
     """Predictive walking: min cost at the prescribed speed, free stride frequency."""
     stream = stream or sys.stdout
-    job.check()
+    folder = job.check()
     cost = make_cost(cost_name, weights)  # unknown names / wrong weight counts fail here
     model = job.model()
     reference = read_reference(job.reference, model)
@@ -244,7 +278,7 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
     sol = solve(prob, guess, warm=True, nthread=job.nthread, print_every=job.print_every, options=opts,
                 callback=job.callback, stream=stream, meta={"problem": prob.name})
     extra["wall_total_s"] = time.perf_counter() - t0
-    return sol, write_outputs(job, sol, model, extra, reference)
+    return sol, write_outputs(job, sol, model, extra, reference, folder)
 
 
 DEFAULT_TRACKING_WEIGHT = 10.0
@@ -256,11 +290,12 @@ def track(job: WalkingJob, *, weight: float = DEFAULT_TRACKING_WEIGHT, track_grf
     """Tracking of measured joint angles and GRFs (group SD floors) plus activation
     cubed — the seed's "Tracking Sim"."""
     stream = stream or sys.stdout
-    job.check()
+    from .. import config  # noqa: PLC0415
+
+    config.number("--weight", weight, positive=True)
     if job.reference is None:
-        raise ConfigError("tracking needs --reference")
-    if not (np.isfinite(weight) and weight > 0):
-        raise ConfigError(f"tracking weight must be positive, got {weight}")
+        raise ConfigError("tracking needs --reference (a gait-cycle CSV of means and SDs)")
+    folder = job.check()
     model = job.model()
     reference = read_reference(job.reference, model)
     from ..walking import substeps_for  # noqa: PLC0415
@@ -281,4 +316,4 @@ def track(job: WalkingJob, *, weight: float = DEFAULT_TRACKING_WEIGHT, track_grf
                 meta={"problem": prob.name})
     extra = {"cost_name": "tracking", "tracking_weight": weight, "guess": str(job.guess or "reference kinematics"),
              "wall_total_s": time.perf_counter() - t0}
-    return sol, write_outputs(job, sol, model, extra, reference)
+    return sol, write_outputs(job, sol, model, extra, reference, folder)

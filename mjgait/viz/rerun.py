@@ -46,11 +46,9 @@ each refresh would pile up into a band rather than show the newest iterate.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import re
 import shutil
-import subprocess
 import sys
 import uuid
 import warnings
@@ -757,7 +755,7 @@ def _canonical(entity: str) -> str:
     return entity if entity.startswith("/") else "/" + entity
 
 
-def _open_recording(path: str | Path):
+def open_recording(path: str | Path):
     """Rerun's reader on ``path`` and its first recording store; ConfigError if unusable."""
     from rerun.chunk import RrdReader  # noqa: PLC0415
 
@@ -780,7 +778,7 @@ def read_summary(path: str | Path) -> RecordingSummary:
     """Read an .rrd file back with Rerun's chunk reader and count rows per entity and
     timeline (Rerun-internal entities such as ``/__properties`` are left out)."""
     path = Path(path)
-    reader, store = _open_recording(path)
+    reader, store = open_recording(path)
     out = RecordingSummary(path=path, application_id=store.application_id, recording_id=store.recording_id)
     try:
         with warnings.catch_warnings():
@@ -801,31 +799,6 @@ def read_summary(path: str | Path) -> RecordingSummary:
     return out
 
 
-# ---------------------------------------------------------------- command line
-def add_rerun_argument(parser: argparse.ArgumentParser) -> None:
-    """``--rerun [FILE.rrd|ADDRESS]`` and ``--rerun-every N`` on a solving sub-command."""
-    parser.add_argument(
-        "--rerun", nargs="?", const=SPAWN, default=None, metavar="FILE.rrd|ADDRESS",
-        help="log the solve to Rerun: alone, spawn a live viewer; FILE.rrd, write a recording; "
-             "otherwise a running viewer's address (HOST:PORT or rerun+http://HOST:PORT/proxy)")
-    parser.add_argument("--rerun-every", type=int, default=10, metavar="N",
-                        help="refresh the Rerun animation every N IPOPT iterations (default 10)")
-
-
-def logger_from_args(args: argparse.Namespace, model: Model | None, name: str) -> RerunLogger | None:
-    """The logger ``--rerun`` asks for, or None without the option."""
-    value = getattr(args, "rerun", None)
-    if value is None:
-        return None
-    every = getattr(args, "rerun_every", 10)
-    value = str(value)
-    if value == SPAWN:
-        return RerunLogger(model, name=name, spawn=True, every=every)
-    if value.lower().endswith(".rrd"):
-        return RerunLogger(model, name=name, path=value, every=every)
-    return RerunLogger(model, name=name, connect=value, every=every)
-
-
 def viewer_command(path: str | Path) -> list[str]:
     """The command opening the Rerun viewer on ``path`` (the rerun-sdk's bundled viewer)."""
     if importlib.util.find_spec("rerun_cli") is not None:
@@ -836,21 +809,3 @@ def viewer_command(path: str | Path) -> list[str]:
     return [exe, str(path)]
 
 
-def view_command(args: argparse.Namespace) -> int:
-    """``mjgait view FILE.rrd`` opens the viewer; with ``--summary`` prints the entities
-    and their sample counts per timeline instead (headless)."""
-    if getattr(args, "summary", False):
-        print(read_summary(args.file).format())
-        return 0
-    _open_recording(args.file)  # a clear error before any viewer starts
-    return int(subprocess.call(viewer_command(args.file)))
-
-
-def add_view_parser(subparsers) -> argparse.ArgumentParser:
-    """Register ``mjgait view [--summary] FILE.rrd``."""
-    p = subparsers.add_parser("view", help="open a Rerun recording (.rrd) in the viewer, or summarise it")
-    p.add_argument("file", type=Path, help="recording written with --rerun FILE.rrd")
-    p.add_argument("--summary", action="store_true",
-                   help="print every entity and its number of samples per timeline (no viewer)")
-    p.set_defaults(func=view_command)
-    return p

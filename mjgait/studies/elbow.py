@@ -8,26 +8,25 @@ muscle activation with the seed's (§6.3, §6.4):
 * rotor inertia (both tasks): DCM 30 W re-solved with J_m = 0, and on the same motion
   the torque the rotor's inertia takes (J_m G^2 qacc, seed Fig. 6.8).
 
-Writes, under ``--out``: one folder per case (summary.json, solution, signals.csv,
+Writes, under ``out``: one folder per case (summary.json, solution, signals.csv,
 figures), ``results.json``, ``results.md`` (tables, the seed's numbers as the
 comparison column only) and comparison figures.  Every number in the tables is measured
 by this run; a solve that did not converge is marked as such.
 
-    python scripts/arm_dcmotor.py --out results/arm_dcmotor           # 50 intervals
-    python scripts/arm_dcmotor.py --out /tmp/arm_quick --quick        # 20 intervals, smoke run
+    mjgait study elbow --out results/elbow                  # 50 intervals
+    mjgait study elbow --out /tmp/elbow --intervals 20      # a quicker, coarser run
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mjgait.io import atomic_write_text, prepare_output_dir, write_json
-from mjgait.studies.arm import (
+from ..io import ResultFolder, atomic_write_text, write_json
+from .arm import (
     DURATION,
     END_DEG,
     N_INTERVALS,
@@ -253,16 +252,24 @@ def figures(out: Path, results: dict, signals: dict) -> list[Path]:
 
 
 # ---------------------------------------------------------------- main
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, required=True, help="output folder")
-    ap.add_argument("--quick", action="store_true", help="20 intervals instead of 50 (a smoke run)")
-    ap.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
-    ap.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit per case")
-    args = ap.parse_args(argv)
-    n = 20 if args.quick else N_INTERVALS
-    out = prepare_output_dir(args.out)
-    options = {"max_iter": args.max_iter} if args.max_iter else None
+def run(out: Path, *, n_intervals: int = N_INTERVALS, nthread: int | None = None, max_iter: int | None = None,
+        force: bool = False, stream=None) -> dict:
+    """Solve every case of CASES into ``out``; results.json, results.md and figures.
+
+    Returns ``{"meta", "cases", "rotor_inertia"}`` as written to results.json.  ``out`` must
+    not hold an earlier study result unless ``force``.
+    """
+    from .. import config  # noqa: PLC0415
+
+    stream = stream or sys.stdout
+    config.integer("--intervals", n_intervals, minimum=5, maximum=2000)
+    config.threads("--threads", nthread)
+    if max_iter is not None:
+        config.integer("--max-iter", max_iter, minimum=0)
+    result = ResultFolder(out, force=force, what="an elbow study")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    options = {"max_iter": max_iter} if max_iter else None
     results: dict[tuple[str, str], dict] = {}
     signals: dict[tuple[str, str], dict] = {}
     t0 = time.perf_counter()
@@ -270,16 +277,16 @@ def main(argv=None) -> int:
         case = label(device, motor, inertia)
         sub = out / folder(task, case)
         t1 = time.perf_counter()
-        s = run_arm(device, motor, task, sub, n_intervals=n, rotor_inertia=inertia, options=options,
-                    nthread=args.threads)
+        s = run_arm(device, motor, task, sub, n_intervals=n_intervals, rotor_inertia=inertia, options=options,
+                    nthread=nthread, force=True)
         results[(task, case)] = s
         signals[(task, case)] = read_signals_csv(sub / "signals.csv")
         print(f"{task:10s} {case:14s} {'converged' if s['success'] else 'NOT converged':13s} "
               f"{s['iterations_total']:4d} it {time.perf_counter() - t1:6.1f} s  mean activation "
               f"{s['mean_activation_pct']:6.2f} %  (seed {SEED_MEAN_ACTIVATION.get((task, case), float('nan')):.1f})",
-              flush=True)
+              file=stream, flush=True)
     inertia = inertia_comparison(results, signals)
-    meta = {"n_intervals": n, "wall_total_s": time.perf_counter() - t0, "duration_s": DURATION,
+    meta = {"n_intervals": n_intervals, "wall_total_s": time.perf_counter() - t0, "duration_s": DURATION,
             "start_deg": START_DEG, "end_deg": END_DEG, "tracking_weight": TRACKING_WEIGHT}
     keep = ("success", "status", "termination", "iterations", "wall_s", "attempts", "iterations_total",
             "wall_s_total_solves", "max_defect", "cost", "mean_activation_pct",
@@ -289,15 +296,17 @@ def main(argv=None) -> int:
             "range_of_motion_deg", "peak_speed_deg_s", "final_speeds_deg_s")
     table = [{"task": t, "case": c, "seed_mean_activation_pct": SEED_MEAN_ACTIVATION.get((t, c)),
               "folder": folder(t, c), **{k: s[k] for k in keep if k in s}} for (t, c), s in results.items()]
-    write_json(out / "results.json", {"meta": meta, "cases": table, "rotor_inertia": inertia,
-                                      "seed_rotor_inertia_pct_below": SEED_INERTIA_PCT})
-    text = markdown(results, inertia, meta)
-    atomic_write_text(out / "results.md", text)
+    data = {"meta": meta, "cases": table, "rotor_inertia": inertia, "seed_rotor_inertia_pct_below": SEED_INERTIA_PCT,
+            "success": all(s["success"] for s in results.values())}
     figures(out, results, signals)
-    print(text)
-    print(f"wrote {out}/results.json, results.md and figures; total {meta['wall_total_s']:.0f} s")
-    return 0 if all(s["success"] for s in results.values()) else 1
+    with result.staging() as staged:  # the summary last: the folder holds a result once it is whole
+        write_json(staged / "results.json", data)
+        atomic_write_text(staged / "results.md", markdown(results, inertia, meta))
+        write_json(staged / "summary.json", {"study": "elbow", "success": data["success"], "meta": meta})
+    return data
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def report(data: dict) -> str:
+    """The study's Markdown tables from results.json's content."""
+    results = {(c["task"], c["case"]): c for c in data["cases"]}
+    return markdown(results, data["rotor_inertia"], data["meta"])

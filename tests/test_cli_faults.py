@@ -1,0 +1,198 @@
+"""Bad input and faults against the command line: one clear line, a non-zero exit, in
+seconds, and nothing written or replaced.  Each row is what a user could type."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjgait.cli import main
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "falisse2019_subject1_gait_cycle.csv"
+needs_data = pytest.mark.skipif(not DATA.is_file(), reason=f"shared gait data not found at {DATA}")
+
+
+def _reference(tmp: Path, scale_angles: float = 1.0, nan_column: str | None = None) -> Path:
+    """The shared data with its angle columns scaled or one column blanked."""
+    lines = DATA.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [ln.split(",") for ln in lines[1:]]
+    for j, name in enumerate(header):
+        for r in rows:
+            if "_deg_" in name and name.endswith("_mean"):
+                r[j] = repr(float(r[j]) * scale_angles)
+            if name == nan_column:
+                r[j] = "nan"
+    path = tmp / f"ref_{scale_angles:g}_{nan_column}.csv"
+    path.write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
+    return path
+
+
+@pytest.fixture
+def files(tmp_path):
+    f = {}
+    f["binary"] = tmp_path / "binary.csv"
+    f["binary"].write_bytes(np.random.default_rng(0).bytes(4000))
+    only_npz = tmp_path / "only_npz"
+    only_npz.mkdir()
+    np.savez(only_npz / "solution.npz", X=np.zeros((3, 2)))
+    f["npz_without_json"] = only_npz
+    trunc = tmp_path / "truncated"
+    trunc.mkdir()
+    np.savez(trunc / "solution.npz", X=np.zeros((50, 40)), U=np.zeros((49, 20)))
+    data = (trunc / "solution.npz").read_bytes()
+    (trunc / "solution.npz").write_bytes(data[: len(data) // 2])
+    (trunc / "solution.json").write_text("{}")
+    f["truncated_npz"] = trunc
+    rnd = tmp_path / "random"
+    rnd.mkdir()
+    (rnd / "solution.npz").write_bytes(np.random.default_rng(1).bytes(3000))
+    (rnd / "solution.json").write_text("{}")
+    f["random_npz"] = rnd
+    badjson = tmp_path / "badjson"
+    badjson.mkdir()
+    np.savez(badjson / "solution.npz", X=np.zeros((5, 4)), U=np.zeros((4, 2)), T=np.array(0.5))
+    (badjson / "solution.json").write_text("{not json")
+    f["corrupt_json"] = badjson
+    f["a_file"] = tmp_path / "plain.txt"
+    f["a_file"].write_text("x")
+    result = tmp_path / "done"
+    result.mkdir()
+    (result / "summary.json").write_text(json.dumps({"success": True}))
+    (result / "solution.npz").write_bytes(b"good result")
+    f["result"] = result
+    if DATA.is_file():
+        f["deg57"] = _reference(tmp_path, scale_angles=57.3)
+        f["nan_knee"] = _reference(tmp_path, nan_column="knee_angle_deg_mean")
+    return f
+
+
+WALK = ["predict", "--out", "{out}", "--quiet"]
+CASES = {
+    # numbers
+    "threads -1": (WALK + ["--threads=-1"], "--threads"),
+    "threads 0": (WALK + ["--threads", "0"], "--threads"),
+    "intervals 100000": (WALK + ["--intervals", "100000"], "--intervals"),
+    "intervals 2": (WALK + ["--intervals", "2"], "--intervals"),
+    "speed nan": (WALK + ["--speed", "nan"], "--speed"),
+    "speed inf": (WALK + ["--speed", "inf"], "--speed"),
+    "speed 40": (WALK + ["--speed", "40"], "--speed"),
+    "max-iter -1": (WALK + ["--max-iter=-1"], "--max-iter"),
+    "substeps 0": (WALK + ["--substeps", "0"], "--substeps"),
+    "print-every -5": (["predict", "--out", "{out}", "--print-every=-5"], "--print-every"),
+    "unknown cost": (WALK + ["--cost", "J99"], "J99"),
+    "weights count": (WALK + ["--weights", "1,2"], "weight"),
+    "weights nan": (WALK + ["--weights", "nan,1,1,1"], "finite"),
+    "weights negative": (WALK + ["--weights=-1,1,1,1"], "weight"),
+    # input files
+    "guess missing": (WALK + ["--guess", "{tmp}/nowhere"], "--guess"),
+    "guess npz without json": (WALK + ["--guess", "{npz_without_json}"], "--guess"),
+    "guess truncated npz": (WALK + ["--guess", "{truncated_npz}"], "--guess"),
+    "guess random npz": (WALK + ["--guess", "{random_npz}"], "--guess"),
+    "guess corrupt json": (WALK + ["--guess", "{corrupt_json}"], "--guess"),
+    "reference binary": (WALK + ["--reference", "{binary}"], "--reference"),
+    "reference missing": (WALK + ["--reference", "{tmp}/none.csv"], "--reference"),
+    "reference is a folder": (WALK + ["--reference", "{tmp}"], "--reference"),
+    "track reference binary": (["track", "--out", "{out}", "--reference", "{binary}"], "--reference"),
+    "track no reference": (["track", "--out", "{out}"], "--reference"),
+    "track weight nan": (["track", "--out", "{out}", "--weight", "nan"], "--weight"),
+    # output folders
+    "out is a file": (["predict", "--out", "{a_file}"], "not a folder"),
+    "out below a file": (["predict", "--out", "{a_file}/sub"], "{a_file}"),
+    "out holds a result": (["predict", "--out", "{result}", "--quiet"], "--force"),
+    # bilevel
+    "true weights nan": (["bilevel", "synthetic", "--out", "{out}", "--true-weights", "nan,1,1,1"], "--true-weights"),
+    "true weights count": (["bilevel", "synthetic", "--out", "{out}", "--true-weights", "1,1,1"], "--true-weights"),
+    "lower above upper": (["bilevel", "synthetic", "--out", "{out}", "--lower", "10,1,1,1", "--upper", "1,2,2,2"],
+                          "--lower"),
+    "lower count": (["bilevel", "synthetic", "--out", "{out}", "--lower", "1,1,1"], "--lower"),
+    "generations 0": (["bilevel", "synthetic", "--out", "{out}", "--generations", "0"], "--generations"),
+    "popsize 1": (["bilevel", "synthetic", "--out", "{out}", "--popsize", "1"], "--popsize"),
+    "scheduler not an address": (["bilevel", "synthetic", "--out", "{out}", "--scheduler", "localhost"], "--scheduler"),
+    "resume and force": (["bilevel", "synthetic", "--out", "{out}", "--resume", "--force"], "--resume"),
+    "resume nothing": (["bilevel", "synthetic", "--out", "{out}", "--resume"], "nothing to resume"),
+    "experimental reference binary": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}"],
+                                      "--reference"),
+    "experimental tolx negative": (["bilevel", "experimental", "--out", "{out}", "--reference", str(DATA),
+                                    "--tolx=-1"], "--tolx"),
+    # others
+    "info unknown model": (["info", "{tmp}/nomodel.xml"], "nomodel"),
+    "view missing recording": (["view", "{tmp}/none.rrd"], "none.rrd"),
+    "arm unknown device": (["arm", "--device", "jetpack", "--task", "tracking", "--out", "{out}"], "jetpack"),
+    "arm intervals 0": (["arm", "--device", "na", "--task", "tracking", "--out", "{out}", "--intervals", "0"],
+                        "--intervals"),
+    "toy popsize 0": (["bilevel", "toy", "--out", "{out}", "--popsize", "0"], "--popsize"),
+}
+DATA_CASES = {
+    "reference angles x57": (WALK + ["--reference", "{deg57}"], "plausible"),
+    "track reference angles x57": (["track", "--out", "{out}", "--reference", "{deg57}"], "plausible"),
+    "reference NaN column": (WALK + ["--reference", "{nan_knee}"], "knee_angle"),
+    "experimental NaN column": (["bilevel", "experimental", "--out", "{out}", "--reference", "{nan_knee}"],
+                                "knee_angle"),
+}
+
+
+def _run(argv, files, tmp_path, capsys):
+    subs = {k: str(v) for k, v in files.items()} | {"out": str(tmp_path / "out"), "tmp": str(tmp_path)}
+    argv = [a.format(**subs) for a in argv]
+    t0 = time.perf_counter()
+    code = main(argv)
+    return code, time.perf_counter() - t0, capsys.readouterr(), subs
+
+
+@pytest.mark.parametrize("name", sorted(CASES) + [pytest.param(n, marks=needs_data) for n in sorted(DATA_CASES)])
+def test_bad_input_is_one_line_in_seconds(name, files, tmp_path, capsys):
+    argv, needle = {**CASES, **DATA_CASES}[name]
+    code, seconds, cap, subs = _run(argv, files, tmp_path, capsys)
+    lines = [ln for ln in cap.err.splitlines() if ln.strip()]
+    assert code != 0, f"{name}: exit 0; stderr {cap.err!r}"
+    assert len(lines) == 1 and lines[0].startswith("mjgait: "), f"{name}: {cap.err!r}"
+    assert "Traceback" not in cap.err
+    assert needle.format(**subs).lower() in lines[0].lower(), f"{name}: {lines[0]!r} does not name {needle!r}"
+    assert seconds < 20, f"{name}: the error took {seconds:.1f} s"
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_a_result_is_not_replaced_without_force(files, tmp_path, capsys):
+    before = {p.name: p.read_bytes() for p in files["result"].iterdir()}
+    code, _, cap, _ = _run(["predict", "--out", "{result}", "--max-iter", "2", "--quiet"], files, tmp_path, capsys)
+    assert code == 2
+    assert {p.name: p.read_bytes() for p in files["result"].iterdir()} == before
+
+
+def test_debug_shows_the_traceback(files, tmp_path):
+    with pytest.raises(Exception, match="--threads"):
+        main(["--debug", "predict", "--out", str(tmp_path / "o"), "--threads=-1"])
+
+
+def test_ctrl_c_stops_a_solve_in_seconds_and_keeps_the_old_result(files, tmp_path):
+    """SIGINT in the middle of IPOPT: exit 130 within seconds, the forced-over result intact."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    before = {p.name: p.read_bytes() for p in files["result"].iterdir()}
+    cmd = [sys.executable, "-c", "import sys; from mjgait.cli import main; sys.exit(main())",
+           "predict", "--intervals", "6", "--out", str(files["result"]), "--force", "--print-every", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    lines = []
+    deadline = time.monotonic() + 120
+    for line in proc.stdout:  # wait until IPOPT iterates
+        lines.append(line)
+        if "iter    2" in line or time.monotonic() > deadline:
+            break
+    os.kill(proc.pid, signal.SIGINT)
+    t0 = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t0 < 10
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1].startswith("mjgait: interrupted")
+    assert "Traceback" not in err
+    assert {p.name: p.read_bytes() for p in files["result"].iterdir()} == before
+    assert not any(p.name.startswith(".done.new-") for p in files["result"].parent.iterdir())
