@@ -167,25 +167,24 @@ def _mujoco_passive(x, fpmax, plmax):
     return fpmax * (0.5 + y), fpmax / (b - 1.0)
 
 
-@njit(inline="always")
-def active_curve(lt, shape):
-    if shape[0] == MUJOCO:
-        return _mujoco_active(lt, shape[1], shape[2])
-    return _hermite(lt, AX0, AINV, AY, ADY)
+ACTIVE, VELOCITY, PASSIVE = 0, 1, 2  # the curves of ``curve``
 
 
 @njit(inline="always")
-def velocity_curve(vt, shape):
+def curve(which, x, shape):
+    """(value, slope) of the active force-length, force-velocity or passive force-length
+    curve (``which``) at ``x``, in the family ``shape[0]`` selects."""
     if shape[0] == MUJOCO:
-        return _mujoco_velocity(vt, shape[4])
-    return _hermite(vt, VX0, VINV, VY, VDY)
-
-
-@njit(inline="always")
-def passive_curve(lt, shape):
-    if shape[0] == MUJOCO:
-        return _mujoco_passive(lt, shape[3], shape[5])
-    return _hermite(lt, PX0, PINV, PY, PDY)
+        if which == ACTIVE:
+            return _mujoco_active(x, shape[1], shape[2])
+        if which == VELOCITY:
+            return _mujoco_velocity(x, shape[4])
+        return _mujoco_passive(x, shape[3], shape[5])
+    if which == ACTIVE:
+        return _hermite(x, AX0, AINV, AY, ADY)
+    if which == VELOCITY:
+        return _hermite(x, VX0, VINV, VY, VDY)
+    return _hermite(x, PX0, PINV, PY, PDY)
 
 
 # ---------------------------------------------------------------- the muscle
@@ -219,9 +218,9 @@ def _residual(a, lp, vt, lmt, L0, LTS, h, beta, k, e0, shape):
     """Equilibrium residual at end length lp and its derivative with respect to v~."""
     p, c = _along(lp, h)
     dc = (h * h / (lp * lp * lp)) / c
-    fl, dfl = active_curve(lp, shape)
-    fp, dfp = passive_curve(lp, shape)
-    fv, dfv = velocity_curve(vt, shape)
+    fl, dfl = curve(ACTIVE, lp, shape)
+    fp, dfp = curve(PASSIVE, lp, shape)
+    fv, dfv = curve(VELOCITY, vt, shape)
     ft, dft = tendon_force(lmt, lp, L0, LTS, h, e0)
     fib = a * fl * fv + fp + beta * vt
     r = fib * c - ft
@@ -297,8 +296,8 @@ def equilibrium_length(a, lmt, L0, LTS, h, e0, shape):
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         _, c = _along(mid, h)
-        fl, _ = active_curve(mid, shape)
-        fp, _ = passive_curve(mid, shape)
+        fl, _ = curve(ACTIVE, mid, shape)
+        fp, _ = curve(PASSIVE, mid, shape)
         ft, _ = tendon_force(lmt, mid, L0, LTS, h, e0)
         if (a * fl + fp) * c - ft > 0.0:
             hi = mid
@@ -323,9 +322,9 @@ def fibre_states(a, lt, lmt, vmt, dt, L0, LTS, h, vmax, beta, e0, shapes):
         _, c = _along(lp, h[i])
         out[0, i] = lp
         out[1, i] = vt
-        out[2, i] = active_curve(lp, sh)[0]
-        out[3, i] = velocity_curve(vt, sh)[0]
-        out[4, i] = passive_curve(lp, sh)[0]
+        out[2, i] = curve(ACTIVE, lp, sh)[0]
+        out[3, i] = curve(VELOCITY, vt, sh)[0]
+        out[4, i] = curve(PASSIVE, lp, sh)[0]
         out[5, i] = c
     return out
 
@@ -358,11 +357,11 @@ def curve_values(which, x, shape):
         if which == 0:
             f, d = tendon_curve(x[i])
         elif which == 1:
-            f, d = active_curve(x[i], shape)
+            f, d = curve(ACTIVE, x[i], shape)
         elif which == 2:
-            f, d = velocity_curve(x[i], shape)
+            f, d = curve(VELOCITY, x[i], shape)
         else:
-            f, d = passive_curve(x[i], shape)
+            f, d = curve(PASSIVE, x[i], shape)
         out[0, i] = f
         out[1, i] = d
     return out

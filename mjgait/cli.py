@@ -264,6 +264,15 @@ def _view(args: argparse.Namespace) -> int:
     return int(subprocess.call(viewer_command(args.file)))
 
 
+def _render(args: argparse.Namespace) -> int:
+    from .viz.render import render_solution
+
+    out = render_solution(args.folder, args.out, strides=args.strides, fps=args.fps,
+                          width=args.width, height=args.height)
+    print(f"wrote {out}")
+    return 0
+
+
 # ---------------------------------------------------------------- arm (chapter 6, one case)
 def _arm(args: argparse.Namespace) -> int:
     from .studies.arm import run_arm
@@ -435,6 +444,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_arm_parser(sub)
     _add_study_parser(sub)
+    p = sub.add_parser("render", help="a solution folder as a video (MuJoCo's offscreen renderer; .mp4 or .gif)")
+    p.add_argument("folder", type=Path, help="folder written by predict, track or arm (solution.npz)")
+    p.add_argument("--out", required=True, type=Path, help="video file, .mp4 or .gif")
+    p.add_argument("--strides", type=int, default=3, help="walking: strides shown (default 3)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second, real time (default 30)")
+    p.add_argument("--width", type=int, default=960)
+    p.add_argument("--height", type=int, default=544)
+    p.set_defaults(func=_render)
     p = sub.add_parser("view", help="open a Rerun recording (.rrd) in the viewer, or summarise it")
     p.add_argument("file", type=Path, help="recording written with --rerun FILE.rrd")
     p.add_argument("--summary", action="store_true",

@@ -13,8 +13,8 @@ Two sensitivity strategies give the same derivatives (``sensitivity=``):
 * ``"transition_fd"`` (default): chain ``mjd_transitionFD``'s one-step Jacobians over the
   substeps (:class:`TransitionFDSensitivity`), intervals spread over a thread pool; its
   finite differences skip the position stage for velocity/activation/control
-  perturbations.  Measured on the gait model (25 intervals x 5 steps, 2 threads): 42 ms
-  per linearisation against 79 ms for perturbed rollouts (scripts/bench_lower_level.py).
+  perturbations; muscle-excitation columns are closed-form (``activation_rate_slope``).
+  The faster of the two (scripts/bench_lower_level.py times both).
 * ``"rollout"``: forward differences of perturbed rollouts — for every interval the
   nominal input and one perturbation per input component (state, control, T) in one
   ``mujoco.rollout`` call on a thread pool with the GIL released.

@@ -28,17 +28,18 @@ import numpy as np
 from .errors import CheckpointError
 
 
-def jsonable(obj):
-    """Plain-JSON version of numpy scalars/arrays, NaN -> None."""
+def jsonable(obj, *, keep_nan: bool = False):
+    """Plain-JSON version of numpy scalars/arrays and paths; NaN -> None unless ``keep_nan``
+    (Python's json then writes NaN, which it reads back)."""
     if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v, keep_nan=keep_nan) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
+        return [jsonable(v, keep_nan=keep_nan) for v in obj]
     if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
+        return jsonable(obj.tolist(), keep_nan=keep_nan)
     if isinstance(obj, np.generic):
         obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj) and not keep_nan:
         return None
     if isinstance(obj, Path):
         return str(obj)

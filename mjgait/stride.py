@@ -97,6 +97,14 @@ class Stride:
                                 sol.column_advance, ctrl_mirror, threshold_n=threshold_n)
 
     @classmethod
+    def of(cls, sol, model, *, threshold_n: float = STANCE_THRESHOLD_N) -> Stride:
+        """The stride of ``sol`` solved on ``model`` (a :class:`mjgait.model.Model`), whose
+        control mirror is used only for a half cycle: a full stride of an asymmetric model
+        (a one-sided device) needs none."""
+        ctrl = None if is_full_stride(sol) else model.mirror.ctrl
+        return cls.from_solution(sol, ctrl, threshold_n=threshold_n)
+
+    @classmethod
     def from_samples(cls, samples, U, substeps: int, T: float, columns, mirror, advance, ctrl_mirror=None, *,
                      threshold_n: float = STANCE_THRESHOLD_N) -> Stride:
         """The stride of an optimised span's samples (K, nsig) and controls (N, nu):

@@ -107,6 +107,122 @@ def compare_with_opensim(model: Model, osim_path: str | Path, muscles: Mapping[s
     return results
 
 
+def _osim_pose(osim, om, state, values: Mapping[str, float]) -> None:
+    coords = om.getCoordinateSet()
+    for c in range(coords.getSize()):
+        coord = coords.get(c)
+        coord.setValue(state, float(values.get(coord.getName(), 0.0)), False)
+        coord.setSpeedValue(state, 0.0)
+    om.realizePosition(state)
+
+
+def _mj_equilibrium(model: Model, qpos: np.ndarray, activation: float) -> tuple[np.ndarray, np.ndarray]:
+    """Tendon force (N, pulling > 0) and normalised fibre length of every compliant muscle
+    at static equilibrium in a posture (muscle order; NaN for rigid muscles' lengths)."""
+    import mujoco  # noqa: PLC0415
+
+    from .muscles import compliant_mask, equilibrium_fibre_lengths  # noqa: PLC0415
+
+    ids = np.asarray(model.muscle_ids)
+    comp = compliant_mask(model.mj)[ids]
+    lmt = mtu_lengths(model, qpos)
+    d = mujoco.MjData(model.mj)
+    d.qpos[:] = qpos
+    fibre = np.full(len(ids), np.nan)
+    if comp.any():
+        fibre[comp] = equilibrium_fibre_lengths(model.mj, ids[comp], lmt[comp][None], np.full((1, comp.sum()),
+                                                activation))[0]
+    for k, i in enumerate(ids):
+        adr = model.mj.actuator_actadr[i]
+        d.act[adr] = activation
+        if comp[k]:
+            d.act[adr + 1] = fibre[k]
+    mujoco.mj_forward(model.mj, d)
+    return -d.actuator_force[ids].copy(), fibre
+
+
+@dataclass(frozen=True)
+class ForceComparison:
+    muscle: str
+    joint: str
+    activation: float
+    q: np.ndarray
+    force_mj: np.ndarray
+    force_os: np.ndarray
+    max_isometric_force: float
+
+    @property
+    def max_error_f0(self) -> float:
+        """Largest |difference| over the sweep in units of F0."""
+        return float(np.max(np.abs(self.force_mj - self.force_os)) / self.max_isometric_force)
+
+
+def compare_forces_with_opensim(model: Model, osim_path: str | Path, muscles: Mapping[str, str],
+                                sweeps: Sequence[Sweep], neutral: Mapping[str, float] | None = None,
+                                activations: Sequence[float] = (0.01, 1.0)) -> list[ForceComparison]:
+    """Tendon force at static equilibrium over each joint sweep, at each activation (0.01 is
+    OpenSim's floor, "zero"), for the muscles that cross the swept joint."""
+    osim = _import_opensim()
+    om = osim.Model(str(osim_path))
+    state = om.initSystem()
+    neutral = dict(neutral or {})
+    crossing = {(c.muscle, c.joint) for c in compare_with_opensim(model, osim_path, muscles, sweeps, neutral)}
+    out = []
+    for sweep in sweeps:
+        for a in activations:
+            fm, fo = [], []
+            for v in sweep.values:
+                qpos = np.zeros(model.nq)
+                for name, val in neutral.items():
+                    qpos[model.qpos_index(name)] = val
+                qpos[model.qpos_index(sweep.joint)] = v
+                fm.append(_mj_equilibrium(model, qpos, a)[0])
+                _osim_pose(osim, om, state, {**neutral, sweep.joint: v})
+                row = []
+                for theirs in muscles.values():
+                    om.getMuscles().get(theirs).setActivation(state, a)
+                om.equilibrateMuscles(state)
+                om.realizeDynamics(state)
+                row = [om.getMuscles().get(theirs).getTendonForce(state) for theirs in muscles.values()]
+                fo.append(row)
+            fm, fo = np.array(fm), np.array(fo)
+            for j, ours in enumerate(muscles):
+                if (ours, sweep.joint) not in crossing:
+                    continue
+                k = model.muscle_names.index(ours)
+                out.append(ForceComparison(ours, sweep.joint, a, sweep.values, fm[:, k], fo[:, j],
+                                           float(model.muscle_params.max_isometric_force[k])))
+    return out
+
+
+def compare_fibre_lengths_over_cycle(model: Model, osim_path: str | Path, muscles: Mapping[str, str],
+                                     angles: Mapping[str, np.ndarray], activation: float = 0.01,
+                                     neutral: Mapping[str, float] | None = None) -> dict[str, np.ndarray]:
+    """Normalised fibre lengths at static equilibrium along a sequence of postures
+    (``angles``: coordinate -> rad per sample): {muscle: (K, 2) [ours, OpenSim]}."""
+    osim = _import_opensim()
+    om = osim.Model(str(osim_path))
+    state = om.initSystem()
+    neutral = dict(neutral or {})
+    n = len(next(iter(angles.values())))
+    ours, theirs = [], []
+    for i in range(n):
+        pose = {**neutral, **{k: float(v[i]) for k, v in angles.items()}}
+        qpos = np.zeros(model.nq)
+        for name, val in pose.items():
+            qpos[model.qpos_index(name)] = val
+        ours.append(_mj_equilibrium(model, qpos, activation)[1])
+        _osim_pose(osim, om, state, pose)
+        for name in muscles.values():
+            om.getMuscles().get(name).setActivation(state, activation)
+        om.equilibrateMuscles(state)
+        om.realizeDynamics(state)
+        theirs.append([om.getMuscles().get(name).getNormalizedFiberLength(state) for name in muscles.values()])
+    ours, theirs = np.array(ours), np.array(theirs)
+    return {m: np.column_stack([ours[:, model.muscle_names.index(m)], theirs[:, j]])
+            for j, m in enumerate(muscles)}
+
+
 # ---------------------------------------------------------------- model configurations
 GAIT_OPENSIM_MUSCLES = {
     "ham_r": "hamstrings_r", "bfsh_r": "bifemsh_r", "gmax_r": "glut_max_r",

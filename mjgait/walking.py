@@ -299,7 +299,7 @@ def stride_time(sol) -> float:
 def stride_cycle(sol, model: Model, *, threshold_n: float = STANCE_THRESHOLD_N, muscles: bool = True) -> GaitCycle:
     """The full stride of a walking solution as a GaitCycle from right heel strike
     (:class:`mjgait.stride.Stride`)."""
-    return Stride.from_solution(sol, model.mirror.ctrl, threshold_n=threshold_n).cycle(model, muscles=muscles)
+    return Stride.of(sol, model, threshold_n=threshold_n).cycle(model, muscles=muscles)
 
 
 def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = STANCE_THRESHOLD_N) -> dict:
@@ -325,7 +325,27 @@ def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = 
     out["peak_plantarflexion_deg"] = float(-ankle.min())
     hip = np.degrees(np.asarray(cycle.mean["hip_flexion_r"]))
     out["hip_range_deg"] = float(hip.max() - hip.min())
+    out["peak_hip_extension_deg"] = float(-hip.min())
+    # landmarks of the right leg's stride from its heel strike (0 %), as a clinician reads them
+    pct = np.asarray(cycle.pct)
+    out["heel_strike_knee_flexion_deg"] = float(-knee[0])
+    out["loading_knee_flexion_deg"] = float(-knee[pct <= LOADING_RESPONSE_PCT].min())
+    first, second = fz[pct < 30.0], fz[(pct >= 30.0) & (pct < 62.0)]
+    if first.size and second.size:
+        i1 = int(np.argmax(first))
+        i2 = int(np.flatnonzero(pct >= 30.0)[0] + np.argmax(second))
+        valley = float(fz[i1:i2 + 1].min())
+        out["vertical_grf_peaks_bw"] = [float(first.max() / bw), float(second.max() / bw)]
+        out["vertical_grf_valley_bw"] = valley / bw
+        out["double_hump_grf"] = bool(valley < DOUBLE_HUMP_DIP * min(first.max(), second.max()))
     return out
+
+
+LOADING_RESPONSE_PCT = 25.0
+"""The stance knee's loading-response peak is sought within 0..25 % of the stride."""
+DOUBLE_HUMP_DIP = 0.95
+"""A vertical GRF is double-humped when its mid-stance valley lies below this share of
+the lower of its two peaks (0-30 % and 30-62 % of the stride)."""
 
 
 # ---------------------------------------------------------------- solve pipelines

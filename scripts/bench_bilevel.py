@@ -68,10 +68,10 @@ def main() -> None:
 
     start = work / "start"
     if not (start / "solution.npz").exists():
-        predict(WalkingJob(out=start, print_every=0, n_intervals=15, substeps=5), "J11", list(SEED_J11_WEIGHTS))
+        predict(WalkingJob(out=start, print_every=0, force=True, n_intervals=15, substeps=5), "J11", list(SEED_J11_WEIGHTS))
     target_file = work / "target" / "solution.npz" if args.target is None else args.target
     if not target_file.exists():
-        predict(WalkingJob(out=target_file.parent, print_every=0, guess=start, nthread=1, n_intervals=15, substeps=5),
+        predict(WalkingJob(out=target_file.parent, print_every=0, force=True, guess=start, nthread=1, n_intervals=15, substeps=5),
                 "J11", list(TRUE_WEIGHTS))
     rng = np.random.default_rng(0)
     batch = [list(np.asarray(SEED_J11_WEIGHTS) * np.exp(rng.normal(0, 0.3, 4))) for _ in range(args.batch)]
@@ -110,7 +110,7 @@ def main() -> None:
         warm = fn(w)
         best = from_best(np.asarray(w), fn.warm)
         both = from_both(np.asarray(w), fn.warm)
-        cold, summ = predict(WalkingJob(out=work / f"cold_{i}", print_every=0, nthread=1, n_intervals=15,
+        cold, summ = predict(WalkingJob(out=work / f"cold_{i}", print_every=0, force=True, nthread=1, n_intervals=15,
                                         substeps=5), "J11", w)
         rows.append({"weights": w, "warm_iterations": warm.iterations, "warm_wall_s": warm.wall_s,
                      "warm_from_best_iterations": best.iterations, "warm_from_best_wall_s": best.wall_s,

@@ -7,7 +7,10 @@ time per NLP iteration; plus the 1- vs 2-thread ratio, rollout vs chained
 mjd_transitionFD sensitivities, a speed sweep chained by warm starts and re-solves
 with J11 weights drawn within x/÷3 of the seed's.  Ratios are measured in one run.
 
-    python scripts/bench_lower_level.py [--intervals 15,25,50] [--quick] [--out FILE]
+    python scripts/bench_lower_level.py [--intervals 15,25,50] [--variants compliant,rigid] [--quick] [--out FILE]
+
+The solves per grid run for every listed model variant (cold, warm, tracking); the
+sections after them use the first variant's 25-interval gait.
 """
 
 from __future__ import annotations
@@ -65,6 +68,7 @@ def time_linearize(model, n_intervals: int, nthread: int, sensitivity: str, repe
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--intervals", default="15,25,50")
+    p.add_argument("--variants", default="compliant,rigid", help="model variants of the solves per grid")
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "lower_level.json")
     p.add_argument("--quick", action="store_true", help="skip the sweep and random re-solves")
     p.add_argument("--random", type=int, default=10, help="re-solves with random J11 weights")
@@ -91,26 +95,35 @@ def main() -> None:
     print({k: round(v, 4) if isinstance(v, float) else v for k, v in lin.items()}, flush=True)
     write_json(args.out, report)
 
-    # ------------------------------------------------------------ solves per grid
-    report["intervals"] = {}
+    # ------------------------------------------------------------ solves per grid and variant
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    report["variants"] = {}
     warm25 = args.gait
-    for n in [] if args.gait else [int(v) for v in args.intervals.split(",")]:
-        rec: dict = {}
-        sol, summ = predict(WalkingJob(out=work / f"cold_{n}", n_intervals=n, print_every=0,
-                                       reference=DATA if DATA.exists() else None))
-        rec["cold"] = _solve_record(sol, summ)
-        w10 = [1.1 * w for w in SEED_J11_WEIGHTS]
-        sol_w, summ_w = predict(WalkingJob(out=work / f"warm_{n}", n_intervals=n, print_every=0,
-                                           guess=work / f"cold_{n}"), "J11", w10)
-        rec["warm_plus10pct"] = _solve_record(sol_w, summ_w)
-        if DATA.exists():
-            sol_t, summ_t = track(WalkingJob(out=work / f"track_{n}", n_intervals=n, print_every=0,
-                                             reference=DATA))
-            rec["tracking"] = _solve_record(sol_t, summ_t)
-        report["intervals"][str(n)] = rec
-        if n == 25:
-            warm25 = work / f"cold_{n}"
-        print(n, {k: (v["success"], v["iterations"], round(v["wall_s"], 1)) for k, v in rec.items()}, flush=True)
+    for variant in [] if args.gait else variants:
+        per_grid = report["variants"].setdefault(variant, {})
+        for n in [int(v) for v in args.intervals.split(",")]:
+            rec: dict = {}
+            base = work / variant
+            sol, summ = predict(WalkingJob(out=base / f"cold_{n}", n_intervals=n, print_every=0, variant=variant,
+                                           reference=DATA if DATA.exists() else None, force=True))
+            rec["cold"] = _solve_record(sol, summ)
+            w10 = [1.1 * w for w in SEED_J11_WEIGHTS]
+            sol_w, summ_w = predict(WalkingJob(out=base / f"warm_{n}", n_intervals=n, print_every=0, variant=variant,
+                                               guess=base / f"cold_{n}", force=True), "J11", w10)
+            rec["warm_plus10pct"] = _solve_record(sol_w, summ_w)
+            if DATA.exists():
+                sol_t, summ_t = track(WalkingJob(out=base / f"track_{n}", n_intervals=n, print_every=0,
+                                                 variant=variant, reference=DATA, force=True))
+                rec["tracking"] = _solve_record(sol_t, summ_t)
+            per_grid[str(n)] = rec
+            if n == 25 and warm25 is None:
+                warm25 = base / f"cold_{n}"
+            print(variant, n, {k: (v["success"], v["iterations"], round(v["wall_total_s"] or v["wall_s"], 1))
+                               for k, v in rec.items()}, flush=True)
+            write_json(args.out, report)
+    if len(variants) > 1 and all("25" in report["variants"].get(v, {}) for v in variants[:2]):
+        a, b = (report["variants"][v]["25"]["cold"] for v in variants[:2])
+        report[f"cold_25_ratio_{variants[0]}_vs_{variants[1]}"] = a["wall_total_s"] / b["wall_total_s"]
         write_json(args.out, report)
 
     # ------------------------------------------------------------ 1 vs 2 threads, whole solve
@@ -125,7 +138,7 @@ def main() -> None:
         walls = {}
         for nthread in (1, 2):
             t0 = time.perf_counter()
-            sol, _ = predict(WalkingJob(out=work / f"threads_{nthread}", n_intervals=25, print_every=0,
+            sol, _ = predict(WalkingJob(out=work / f"threads_{nthread}", n_intervals=25, print_every=0, force=True,
                                         guess=warm25, nthread=nthread, max_iter=40,
                                         options={"acceptable_iter": 1000}))
             # the solve's own wall (IPOPT + callbacks) and the whole job's (model
@@ -152,7 +165,7 @@ def main() -> None:
     for speed in (1.3, 1.5, 1.7, 1.1, 0.9):
         if speed == 1.1:
             guess = warm25
-        sol, summ = predict(WalkingJob(out=work / f"speed_{speed}", speed=speed, n_intervals=25, print_every=0,
+        sol, summ = predict(WalkingJob(out=work / f"speed_{speed}", speed=speed, n_intervals=25, print_every=0, force=True,
                                        guess=guess))
         sweep.append({"speed_m_s": speed, **_solve_record(sol, summ)})
         guess = work / f"speed_{speed}"
@@ -164,7 +177,7 @@ def main() -> None:
     rand = []
     for i in range(args.random):
         w = [float(v * 3.0 ** rng.uniform(-1, 1)) for v in SEED_J11_WEIGHTS]
-        sol, summ = predict(WalkingJob(out=work / f"random_{i}", n_intervals=25, print_every=0, guess=warm25),
+        sol, summ = predict(WalkingJob(out=work / f"random_{i}", n_intervals=25, print_every=0, force=True, guess=warm25),
                             "J11", w)
         rand.append({"weights": w, **_solve_record(sol, summ)})
         print("random", i, [round(v, 2) for v in w], sol.success, sol.iterations, round(sol.wall_s, 1), flush=True)

@@ -37,27 +37,24 @@ def files(tmp_path):
     f = {}
     f["binary"] = tmp_path / "binary.csv"
     f["binary"].write_bytes(np.random.default_rng(0).bytes(4000))
-    only_npz = tmp_path / "only_npz"
-    only_npz.mkdir()
-    np.savez(only_npz / "solution.npz", X=np.zeros((3, 2)))
-    f["npz_without_json"] = only_npz
-    trunc = tmp_path / "truncated"
-    trunc.mkdir()
-    np.savez(trunc / "solution.npz", X=np.zeros((50, 40)), U=np.zeros((49, 20)))
-    data = (trunc / "solution.npz").read_bytes()
-    (trunc / "solution.npz").write_bytes(data[: len(data) // 2])
-    (trunc / "solution.json").write_text("{}")
-    f["truncated_npz"] = trunc
-    rnd = tmp_path / "random"
-    rnd.mkdir()
-    (rnd / "solution.npz").write_bytes(np.random.default_rng(1).bytes(3000))
-    (rnd / "solution.json").write_text("{}")
-    f["random_npz"] = rnd
-    badjson = tmp_path / "badjson"
-    badjson.mkdir()
-    np.savez(badjson / "solution.npz", X=np.zeros((5, 4)), U=np.zeros((4, 2)), T=np.array(0.5))
-    (badjson / "solution.json").write_text("{not json")
-    f["corrupt_json"] = badjson
+    def folder(name, npz=None, json_text=None, cut=False):
+        path = tmp_path / name
+        path.mkdir()
+        if isinstance(npz, bytes):
+            (path / "solution.npz").write_bytes(npz)
+        else:
+            np.savez(path / "solution.npz", **npz)
+        if cut:
+            data = (path / "solution.npz").read_bytes()
+            (path / "solution.npz").write_bytes(data[: len(data) // 2])
+        if json_text is not None:
+            (path / "solution.json").write_text(json_text)
+        f[name] = path
+
+    folder("npz_without_json", {"X": np.zeros((3, 2))})
+    folder("truncated_npz", {"X": np.zeros((50, 40)), "U": np.zeros((49, 20))}, "{}", cut=True)
+    folder("random_npz", np.random.default_rng(1).bytes(3000), "{}")
+    folder("corrupt_json", {"X": np.zeros((5, 4)), "U": np.zeros((4, 2)), "T": np.array(0.5)}, "{not json")
     f["a_file"] = tmp_path / "plain.txt"
     f["a_file"].write_text("x")
     result = tmp_path / "done"

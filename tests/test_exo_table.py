@@ -13,3 +13,23 @@ def test_table_marks_missing_values_and_reports_failures():
     assert len(lines) == 4
     assert lines[2] == "| no_device | yes | 347.0 | 0.0 % | — | — | — |"  # nothing to compare without a device
     assert lines[3] == "| uni-1 | NO | 245.2 | 29.3 % | 16 % | 0.99 | 54 |"
+
+
+def test_a_one_sided_device_stride_needs_no_mirror_twin():
+    """A full stride of a model with one exoskeleton (no left twin of exo_r) reads as a
+    cycle, and the row of the study's table is computed from it."""
+    import numpy as np
+
+    from mjgait.costs import j11
+    from mjgait.model import load_gait
+    from mjgait.ocp import Guess, solve
+    from mjgait.variants import GAIT_VARIANTS, ankle_exoskeleton
+    from mjgait.walking import parametric_guess, stride_cycle, walking_problem
+
+    model = load_gait(edits=(*GAIT_VARIANTS["rigid"], ankle_exoskeleton(("r",))))
+    prob = walking_problem(model, j11(), n_intervals=4, substeps=3, symmetric=False)
+    g = parametric_guess(model, 4, T=1.1)
+    sol = solve(prob, Guess(X=g.X, U=g.U, T=g.T), options={"max_iter": 1}, print_every=0)
+    cycle = stride_cycle(sol, model, muscles=False)
+    assert "torque_exo_r" in cycle.mean and "torque_exo_l" not in cycle.mean
+    assert np.all(np.isfinite(cycle.mean["knee_angle_r"]))

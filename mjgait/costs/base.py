@@ -174,6 +174,12 @@ class WeightedCost:
 
     terms: list[tuple[float, CostTerm]]
 
+    def __add__(self, other: WeightedCost) -> WeightedCost:
+        """Both costs' terms, weights kept: ``j11() + WeightedCost([(0.5, Effort())])``."""
+        if not isinstance(other, WeightedCost):
+            return NotImplemented
+        return WeightedCost(list(self.terms) + list(other.terms))
+
     def bind(self, model: Model, layout: SignalLayout) -> None:
         """Bind every term (see :meth:`CostTerm.bind`): ConfigError names what a term lacks."""
         for _, term in self.terms:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..io import atomic_write, atomic_write_with
+from ..io import atomic_write, atomic_write_with, jsonable
 from .problem import Guess
 
 
@@ -107,7 +107,7 @@ class Solution:
         meta["columns"] = list(self.columns)
         meta["T"] = float(self.T)
         meta["history_keys"] = list(self.history)
-        text = json.dumps(_jsonable(meta), indent=1)
+        text = json.dumps(jsonable(meta, keep_nan=True), indent=1)
         atomic_write(path.with_suffix(".json"), text)
         return path
 
@@ -127,15 +127,3 @@ class Solution:
             return cls(X=arrays["X"], U=arrays["U"], samples=arrays["samples"],
                        columns=tuple(meta.pop("columns")), T=float(meta.pop("T")),
                        history=history, multipliers=mult, **meta)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj

@@ -11,44 +11,13 @@ evaluation is a full lower-level predictive solve scored by the gait error e (Eq
 The SD convention of e is explicit (``sd_policy``; default the group-level floors, see
 ``mjgait.metrics``).  A lower level that does not converge is a penalised evaluation.
 
-Where each lower level starts matters more than anything else here, because walking has
-many local optima, some with equal cost but different gaits.  Measured on Problem 2 (15
-intervals, the target made from the seed-weight gait):
-
-* starting every evaluation from one fixed solution makes e(w) a deterministic function
-  of w, but not a continuous one: 5 % away from w* (in log space) the solve from the
-  fixed start lands on another optimum with the same J (to 7e-6) and e = 0.34, while the
-  same solve started from the w* gait gives e = 4e-4.  CMA-ES then settled on
-  ||w - w*|| = 13 (seed 1, 41 generations);
-* started from the best solution so far (continuation), e(w) is smooth around it
-  (e = 6e-5, 4e-4, 2e-3, 8e-3, 2.5e-2 at 2, 5, 10, 25, 50 % of the way to that point)
-  and solves take 10-35 iterations.
-
-That was under earlier package versions.  Under MuJoCo 4.1.0 a continuation followed poor
-local optima for whole runs (see ``GaitFitness``), so where each lower level starts is now a
-choice, ``starts`` (CLI ``--starts``): ``best`` the best solution so far (primal and dual,
-as the upper level passes it), ``reference`` the gait that best matches the target
-(Problem 2: the target itself; Problem 3: the tracking solution), ``both`` both, the lower
-J kept (``lowest_j_solve``); a start that fails is retried from the fixed start (the J11
-optimum at the start weights).  ``reference`` makes e(w) a deterministic function of w
-again, now one that is smooth around w* (a solve from the target at w* stays 2e-5 from it); it is
-Problem 2's default.  Problem 3 keeps ``best``, with which its numbers were measured.
-
-What the continuation costs in precision (measured on Problem 2, seed 3, after 2488 evaluations, under
-the earlier package versions of the next paragraph):
-near the end of a run the warm solves stop after 0-2 IPOPT iterations, so e is flat
-over the final distribution (its mean and the best point, 0.9 apart, score e 6.4e-5
-alike); and from that run's best gait the lower level at w* itself reaches a lower J
-than the target's own (0.400768 vs 0.401165) with a different gait (e 1.5e-4), so on
-that branch w* is not the minimiser of e.  Tighter lower-level tolerances do not change
-this (e(w*) 1.1-1.3e-4).  Weight errors of ~0.5 are at this resolution.
-
-Which optima the lower levels reach also depends on the package versions: the same code
-gives the seed-weight start gait J 0.6875 with MuJoCo 4.1.0 and 0.6523 with 4.0.1, and
-the fixed-start target at w* 0.5008 and 0.4448; the runs quoted above (an earlier,
-unrecorded set of versions) had a target of J 0.4012.  Under MuJoCo 4.1.0 the old target
-was not the lowest-J gait at w* and seed 3 ended 13.6 from w*.  Summaries therefore
-record the versions (``environment``).
+Where each lower level starts is a choice, ``starts`` (CLI ``--starts``): ``best`` the
+best solution so far (primal and dual, as the upper level passes it), ``reference`` the
+gait that best matches the target (Problem 2: the target itself; Problem 3: the tracking
+solution), ``both`` both, the lower J kept (``lowest_j_solve``); a start that fails is
+retried from the fixed start (the J11 optimum at the start weights).  Why this matters,
+as measured: ``docs/notes/identification.md``.  Summaries record the package versions
+(``environment``), since which optimum a lower level reaches depends on them.
 """
 
 from __future__ import annotations

@@ -179,7 +179,7 @@ def _write_outputs(out: Path, job: WalkingJob, sol: Solution, model: Model, extr
     from ..model import MUSCLE_GROUPS  # noqa: PLC0415
     from ..viz.figures import activation_figure, convergence_figure, emg_on_off, gait_figure  # noqa: PLC0415
 
-    stride = Stride.from_solution(sol, model.mirror.ctrl)
+    stride = Stride.of(sol, model)
     cycle = stride.cycle(model)
     summary = sol.summary()
     summary.update({

@@ -1,0 +1,142 @@
+"""Judge predicted gaits as a biomechanist would: landmarks against measured gait.
+
+For each model variant and mesh, solves `mjgait predict` (J11, 1.3 m/s, the built-in
+guess) and reports the right leg's landmarks beside the data's: knee flexion at heel
+strike, loading-response knee peak, swing knee peak, hip range and peak extension,
+push-off plantarflexion, the vertical GRF's two peaks and valley, stance %, stride
+frequency and gross cost of transport (humans at 1.3 m/s: 0.92 +- 0.04 Hz and
+3.4 +- 0.4 J/m/kg, SCIENCE.md), E against the data, and how far apart the meshes' answers
+are (RMS over the stride per joint angle).  Writes realism.json and realism.md.
+
+    python scripts/realism.py --reference ../shared/data/falisse2019_subject1_gait_cycle.csv \
+        --out results/realism [--variants compliant,rigid] [--intervals 25,50] [--docs docs/realism.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mjgait import config
+from mjgait.io import atomic_write_text, environment, write_json
+from mjgait.model import load_gait
+from mjgait.reference import read_gait_csv
+from mjgait.studies import publish
+from mjgait.studies.walking import WalkingJob, predict
+from mjgait.variants import GAIT_VARIANTS
+from mjgait.walking import gait_measures
+
+HUMAN_STRIDE_FREQUENCY_HZ = (0.92, 0.04)
+HUMAN_COT_J_PER_M_KG = (3.4, 0.4)
+LANDMARKS = (  # (key in gait_measures, label, unit)
+    ("heel_strike_knee_flexion_deg", "knee flexion at heel strike", "deg"),
+    ("loading_knee_flexion_deg", "loading-response knee flexion (0-25 %)", "deg"),
+    ("swing_knee_flexion_deg", "peak swing knee flexion", "deg"),
+    ("hip_range_deg", "hip flexion range", "deg"),
+    ("peak_hip_extension_deg", "peak hip extension", "deg"),
+    ("peak_plantarflexion_deg", "peak plantarflexion (push-off)", "deg"),
+    ("vertical_grf_peaks_bw", "vertical GRF peaks", "BW"),
+    ("vertical_grf_valley_bw", "vertical GRF mid-stance valley", "BW"),
+    ("stance_pct_r", "stance", "% stride"),
+    ("stride_frequency_hz", "stride frequency", "Hz"),
+)
+ANGLES = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, list):
+        return " / ".join(f"{x:.2f}" for x in v)
+    return "—" if v is None else f"{v:.3g}" if abs(v) < 10 else f"{v:.1f}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--reference", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--variants", default="compliant,rigid")
+    p.add_argument("--intervals", default="25,50")
+    p.add_argument("--docs", type=Path, default=None, help="Markdown file whose 'realism' section is replaced")
+    p.add_argument("--reuse", action="store_true", help="read the solves already in --out instead of solving again")
+    args = p.parse_args(argv)
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    for v in variants:
+        config.choice("--variants", v, tuple(GAIT_VARIANTS))
+    meshes = [config.integer("--intervals", int(n), minimum=4) for n in args.intervals.split(",")]
+    config.reference_file("--reference", args.reference)
+    model = load_gait()
+    data = read_gait_csv(args.reference, body_weight_n=model.weight).with_left_from_right()
+    rows = {"data": gait_measures(data, 1.0 / HUMAN_STRIDE_FREQUENCY_HZ[0])}
+    rows["data"]["stride_frequency_hz"] = None  # not in the data file; the human reference is below
+    cycles, results = {}, {}
+    for variant in variants:
+        for n in meshes:
+            name = f"{variant} {n}"
+            job = WalkingJob(out=args.out / f"{variant}_{n}", n_intervals=n, variant=variant,
+                             reference=args.reference, print_every=0, force=True)
+            if args.reuse and (job.out / "summary.json").is_file():
+                summ = json.loads((job.out / "summary.json").read_text())
+            else:
+                print(f"{name}: predicting", flush=True)
+                _, summ = predict(job, "J11")
+            rows[name] = summ["gait"]
+            results[name] = {"success": summ["success"], "iterations": summ["iterations"],
+                             "wall_total_s": summ["wall_total_s"], "J": summ["cost"]["total"],
+                             "E_kinematics_sd": summ["E_kinematics_sd"], "E_grf_sd": summ["E_grf_sd"],
+                             "cot_gross": summ["gait"]["cost_of_transport_gross_j_per_m_kg"]}
+            cycles[name] = read_gait_csv(job.out / "gait_cycle.csv", body_weight_n=model.weight)
+            print(f"  {json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in results[name].items()})}")
+    mesh_rms = {}
+    for variant in variants:
+        for a, b in zip(meshes, meshes[1:]):
+            ca = cycles[f"{variant} {a}"]
+            cb = cycles[f"{variant} {b}"].resample(ca.pct)
+            mesh_rms[f"{variant} {a} vs {b}"] = {
+                k: float(np.degrees(np.sqrt(np.mean((ca.mean[k] - cb.mean[k]) ** 2)))) for k in ANGLES}
+    report = {"rows": rows, "results": results, "mesh_rms_deg": mesh_rms, "reference": str(args.reference),
+              "human": {"stride_frequency_hz": HUMAN_STRIDE_FREQUENCY_HZ, "cot_gross_j_per_m_kg": HUMAN_COT_J_PER_M_KG},
+              "environment": environment()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json(args.out / "realism.json", report)
+    text = markdown(report)
+    atomic_write_text(args.out / "realism.md", text)
+    print(text)
+    if args.docs is not None:
+        publish(args.docs, "realism", text)
+    return 0 if all(r["success"] for r in results.values()) else 1
+
+
+def markdown(report: dict) -> str:
+    names = [n for n in report["rows"] if n != "data"]
+    head = "| landmark (right leg, from heel strike) | data | " + " | ".join(names) + " |"
+    lines = [head, "|" + "---|" * (len(names) + 2)]
+    for key, label, unit in LANDMARKS:
+        cells = [_fmt(report["rows"][n].get(key)) for n in ["data"] + names]
+        lines.append(f"| {label} ({unit}) | " + " | ".join(cells) + " |")
+    f, fs = report["human"]["stride_frequency_hz"]
+    c, cs = report["human"]["cot_gross_j_per_m_kg"]
+    lines[-1] = lines[-1].replace("| — |", f"| {f} ± {fs} (humans) |", 1)
+    lines.append(f"| gross cost of transport (J/m/kg) | {c} ± {cs} (humans) | "
+                 + " | ".join(_fmt(report["results"][n]["cot_gross"]) for n in names) + " |")
+    lines.append("| E kinematics / GRF (group SD) | — | "
+                 + " | ".join(f"{report['results'][n]['E_kinematics_sd']:.2f} / {report['results'][n]['E_grf_sd']:.2f}"
+                              for n in names) + " |")
+    lines.append("| J11, converged, wall time | — | "
+                 + " | ".join(f"{report['results'][n]['J']:.4f}, {'yes' if report['results'][n]['success'] else 'NO'}, "
+                              f"{report['results'][n]['wall_total_s']:.0f} s" for n in names) + " |")
+    lines += ["", "Distance between the meshes' answers (RMS over the stride, deg):", "",
+              "| pair | hip | knee | ankle |", "|---|---|---|---|"]
+    for pair, rms in report["mesh_rms_deg"].items():
+        lines.append(f"| {pair} | " + " | ".join(f"{rms[k]:.2f}" for k in ANGLES) + " |")
+    env = report["environment"]
+    lines += ["", f"J11 with the seed's weights at 1.3 m/s from the built-in guess; data: "
+              f"{Path(report['reference']).name}; mujoco {env.get('mujoco')}, numpy {env.get('numpy')}. "
+              "Written by `scripts/realism.py`."]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
