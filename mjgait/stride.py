@@ -10,7 +10,7 @@ motion.sto), the figures, the metrics and the Rerun recordings all use this one 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -80,6 +80,14 @@ class Stride:
     @property
     def time(self) -> np.ndarray:
         return np.arange(self.K) * self.dt
+
+    def percent_grid(self) -> Stride:
+        """At most one sample per whole percent of the stride (the nearest), so that
+        ``round(pct)`` indexes it uniquely (a stride of up to 100 samples is returned as is)."""
+        if self.K <= 100:
+            return self
+        sel = np.round(np.arange(100) * self.K / 100.0).astype(int)
+        return replace(self, samples=self.samples[sel], ctrl=self.ctrl[sel], dt=self.duration / 100.0)
 
     def col(self, name: str) -> np.ndarray | None:
         try:

@@ -8,7 +8,7 @@ logs a final :class:`~mjgait.ocp.Solution` and, for bilevel runs, each CMA-ES ge
 Entity layout (``<body>``, ``<side>``, ... are model names)::
 
     world                               view coordinates (z up), static
-    world/floor                         floor plane as a thin box, static (other world-body geoms: world/geoms/<kind>)
+    world/floor                         a floor strip under the stride as a thin box, static (other world-body geoms: world/geoms/<kind>)
     world/bodies/<body>                 Transform3D per sample (body pose in the world)
     world/bodies/<body>/geoms/<kind>    boxes | capsules | spheres | ellipsoids | cylinders, static, body frame
     world/grf/<side>                    Arrows3D: ground reaction on the foot at its centre of pressure
@@ -23,6 +23,7 @@ Entity layout (``<body>``, ``<side>``, ... are model names)::
     costs/total, costs/<term>           Scalars, weighted cost contributions
     solver/<objective|inf_pr|inf_du|mu> Scalars, IPOPT progress; solver/log10/<...> their log10
     solution/summary                    TextDocument (markdown) of the last logged solution, static
+    solution/ipopt/<objective|log10_inf_pr|log10_inf_du>  BarChart of its IPOPT history, static
     bilevel/<best_e|sigma|evaluations|failures>, bilevel/best_w/<w>, bilevel/mean_w/<w>
 
 Timelines:
@@ -30,8 +31,9 @@ Timelines:
 * ``iteration`` (sequence): IPOPT progress every callback call; every ``every``
   iterations the cost terms and the pose at 0 % of the cycle (so the 3-D view shows the
   current iterate while scrubbing iterations).  Counts on across consecutive solves.
-* ``gait_cycle_pct`` (duration; **1 s on this timeline = 1 % of the cycle**, as Rerun
-  has no fractional sequence timeline): the motion over the full stride (periodic
+* ``gait_cycle_pct`` (sequence, whole percent 0..99; a stride of more samples is taken
+  at the nearest sample to each percent, :meth:`mjgait.stride.Stride.percent_grid`):
+  the motion over the full stride (periodic
   half-cycle problems are continued by their mirror image and rotated so 0 % is right
   heel strike, like :func:`mjgait.walking.stride_cycle`) or over the optimised span.
   Each refresh re-logs the stride at the same percentages, so the viewer's latest-at
@@ -78,6 +80,8 @@ GAIT_CYCLE_PCT = "gait_cycle_pct"
 TIME = "time"
 GENERATION = "generation"
 SPAWN = "spawn"  # the value ``--rerun`` takes when given without one
+FLOOR_HALF_SIZE = (2.5, 0.6)  # m, the floor strip drawn (fore-aft, lateral)
+FLOOR_CENTRE_X = 1.5  # m ahead of the start
 DEFAULT_PORT = 9876
 
 _SIDE_COLOURS = {"r": (220, 60, 50, 255), "l": (50, 100, 220, 255)}
@@ -267,9 +271,14 @@ def default_blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="model"),
+                rrb.Spatial3DView(origin="world", name="model", eye_controls=rrb.EyeControls3D(
+                    kind=rrb.Eye3DKind.Orbital, position=[0.5, -3.6, 1.1], look_target=[0.5, 0.0, 0.9],
+                    eye_up=[0.0, 0.0, 1.0], tracking_entity="world/bodies/pelvis")),
                 rrb.Tabs(
-                    rrb.TimeSeriesView(origin="solver", contents=["solver/objective"], name="IPOPT objective"),
+                    rrb.BarChartView(origin="solution/ipopt/objective", name="IPOPT objective per iteration"),
+                    rrb.BarChartView(origin="solution/ipopt/log10_inf_pr", name="IPOPT log10 inf_pr"),
+                    rrb.TimeSeriesView(origin="solver", contents=["solver/objective"],
+                                       name="IPOPT objective (iteration timeline)"),
                     rrb.TimeSeriesView(origin="solver/log10", name="IPOPT log10 inf_pr, inf_du, mu"),
                     rrb.TimeSeriesView(origin="costs", name="cost terms"),
                     rrb.TimeSeriesView(origin="bilevel", name="bilevel"),
@@ -420,8 +429,10 @@ class RerunLogger:
             xyzw = wxyz[[1, 2, 3, 0]]
             colour = np.clip(np.round(255 * np.asarray(mj.geom_rgba[g])), 0, 255).astype(np.uint8)
             if gtype == int(mujoco.mjtGeom.mjGEOM_PLANE):
-                hx = size[0] if size[0] > 0 else 10.0
-                hy = size[1] if size[1] > 0 else 10.0
+                # a strip under the walked stride (from 1 m behind the start, 4 m long), not
+                # the model's whole plane, so the 3-D view frames the walker
+                hx, hy = FLOOR_HALF_SIZE
+                pos = pos + np.array([FLOOR_CENTRE_X, 0.0, 0.0])
                 thick = 0.005
                 down = np.zeros(3)
                 mujoco.mju_rotVecQuat(down, np.array([0.0, 0.0, -thick]), wxyz)
@@ -490,7 +501,7 @@ class RerunLogger:
                                        {} if per is None else dict(per.sample_advance),
                                        None if per is None else _ctrl_mirror(model))
             self._log_costs(it, float(ev.cost), ev.parts)
-            self._log_world(span, it, with_time=False)
+            self._log_world(span.percent_grid(), it, with_time=False)
             self.n_refreshes += 1
 
     # ------------------------------------------------------------------ solutions
@@ -513,12 +524,19 @@ class RerunLogger:
         if self.n_calls == 0 and self.n_solutions == 0 and sol.history.get("iteration"):
             self._log_history(sol.history)
         it = self._last_iteration if self._last_iteration is not None else int(sol.iterations)
-        span = Stride.from_solution(sol, _ctrl_mirror(model) if sol.mirror_columns is not None else None)
+        span = Stride.from_solution(sol, _ctrl_mirror(model) if sol.mirror_columns is not None else None).percent_grid()
         self._log_costs(it, float(sol.cost), sol.cost_terms)
         frames = self._log_world(span, it, with_time=True)
         self._log_curves(span, frames)
         self._stream.log("solution/summary", rr.TextDocument(_summary_markdown(sol.summary()),
                                                              media_type="text/markdown"), static=True)
+        # the whole IPOPT history as static bars: visible on whichever timeline the viewer shows
+        for key in ("objective", "inf_pr", "inf_du"):
+            v = np.asarray(sol.history.get(key, []), float)
+            if v.size:
+                v = v if key == "objective" else np.log10(np.maximum(np.abs(v), 1e-300))
+                self._stream.log(_entity("solution", "ipopt", key if key == "objective" else f"log10_{key}"),
+                                 rr.BarChart(v), static=True)
         self.n_solutions += 1
 
     def _log_history(self, history: dict) -> None:
@@ -581,7 +599,7 @@ class RerunLogger:
     def _indexes(self, span: _Span, with_time: bool) -> list:
         import rerun as rr  # noqa: PLC0415
 
-        idx = [rr.TimeColumn(GAIT_CYCLE_PCT, duration=span.pct)]
+        idx = [rr.TimeColumn(GAIT_CYCLE_PCT, sequence=np.round(span.pct).astype(np.int64))]
         if with_time:
             idx.append(rr.TimeColumn(TIME, duration=span.time))
         return idx
