@@ -378,38 +378,68 @@ _MODEL_FIELDS = ("actuator_dyntype", "actuator_actadr", "actuator_dynprm", "actu
 _DATA_FIELDS = ("act", "ctrl", "act_dot", "actuator_length", "actuator_velocity")
 
 
-def _words(address: int, nbytes: int) -> np.ndarray:
-    return np.ctypeslib.as_array((ctypes.c_uint64 * (nbytes // 8)).from_address(address))
+_SCALAR_BYTES = {"char": 1, "unsigned char": 1, "mjtByte": 1, "mjtBool": 1, "int": 4, "unsigned int": 4,
+                 "float": 4, "mjtNum": 8, "double": 8, "mjtSize": 8, "size_t": 8, "uintptr_t": 8, "uint64_t": 8,
+                 "int64_t": 8}
 
 
-def _pointer_offsets(struct: str, obj, names) -> dict[str, int]:
-    fields = _structs.STRUCTS[struct].fields
-    index = {f.name: i for i, f in enumerate(fields)}
-    first = index["buffer"]
-    if any(type(f.type).__name__ != "PointerType" for f in fields[first:index[names[-1]] + 1]):
-        raise RuntimeError(f"{struct}: pointer fields are not contiguous in this MuJoCo build")
-    span = 8 * (max(index[n] for n in names) + 1) + (1 << 20)
-    words = _words(obj._address, span)
-    found = {n: set((np.flatnonzero(words == np.uint64(getattr(obj, n).ctypes.data)) * 8).tolist())
-             for n in names}
-    bases = [c - 8 * index[names[0]] for c in found[names[0]]
-             if all(c - 8 * index[names[0]] + 8 * index[n] in found[n] for n in names)]
-    if len(bases) != 1:
-        raise RuntimeError(f"cannot locate {struct} fields in memory ({len(bases)} candidate layouts)")
-    return {n: bases[0] + 8 * index[n] for n in names}
+def _type_layout(t) -> tuple[int, int]:
+    """(size, alignment) in bytes of an introspected C type (x86-64 / aarch64 ABI)."""
+    kind = type(t).__name__
+    if kind == "PointerType":
+        return 8, 8
+    if kind == "ArrayType":
+        size, align = _type_layout(t.inner_type)
+        return size * int(np.prod(t.extents)), align
+    if kind == "AnonymousStructDecl":
+        return _struct_layout(t.fields)[1:]
+    if kind == "ValueType":
+        if t.name in _SCALAR_BYTES:
+            n = _SCALAR_BYTES[t.name]
+            return n, n
+        if t.name in _structs.STRUCTS:
+            return _struct_layout(_structs.STRUCTS[t.name].fields)[1:]
+        if t.name.startswith("mjt"):  # an enum
+            return 4, 4
+    raise RuntimeError(f"unknown C type {t!r} in MuJoCo's struct layout")
+
+
+def _struct_layout(fields) -> tuple[dict[str, int], int, int]:
+    """Field offsets, size and alignment of a C struct from its introspected fields."""
+    offsets, offset, align = {}, 0, 1
+    for f in fields:
+        size, a = _type_layout(f.type)
+        offset = -(-offset // a) * a
+        offsets[f.name] = offset
+        offset += size
+        align = max(align, a)
+    return offsets, -(-offset // align) * align, align
+
+
+def _checked_offsets(struct: str, obj, names) -> dict[str, int]:
+    """Byte offsets of pointer fields ``names`` of the live struct ``obj``, computed from
+    MuJoCo's introspected declarations and checked against the pointers the bindings
+    report (reading only inside the struct)."""
+    offsets, size, _ = _struct_layout(_structs.STRUCTS[struct].fields)
+    out = {n: offsets[n] for n in names}
+    words = (ctypes.c_uint64 * (size // 8)).from_address(obj._address)
+    for n, off in out.items():
+        if off % 8 or words[off // 8] != getattr(obj, n).ctypes.data:
+            raise RuntimeError(f"{struct}.{n} is not where MuJoCo {mujoco.__version__}'s declarations put it; "
+                               "the compliant muscle needs a MuJoCo build whose layout matches its headers")
+    return out
 
 
 def _offsets() -> tuple[dict[str, int], dict[str, int]]:
     m = mujoco.MjModel.from_xml_string(_PROBE)
     d = mujoco.MjData(m)
-    model = _pointer_offsets("mjModel", m, _MODEL_FIELDS)
-    data = _pointer_offsets("mjData", d, _DATA_FIELDS)
-    head = min(model.values())  # mjOption lies before the pointer block
-    doubles = np.ctypeslib.as_array((ctypes.c_double * (head // 8)).from_address(m._address))
-    hits = np.flatnonzero(doubles == m.opt.timestep)
-    if len(hits) != 1:
-        raise RuntimeError("cannot locate mjModel.opt.timestep in memory")
-    model["timestep"] = int(hits[0]) * 8
+    model = _checked_offsets("mjModel", m, _MODEL_FIELDS)
+    data = _checked_offsets("mjData", d, _DATA_FIELDS)
+    opt = _struct_layout(_structs.STRUCTS["mjModel"].fields)[0]["opt"]
+    timestep = opt + _struct_layout(_structs.STRUCTS["mjOption"].fields)[0]["timestep"]
+    if ctypes.c_double.from_address(m._address + timestep).value != m.opt.timestep:
+        raise RuntimeError("mjModel.opt.timestep is not where MuJoCo's declarations put it")
+    model["timestep"] = timestep
     return model, data
 
 

@@ -261,7 +261,17 @@ def _view(args: argparse.Namespace) -> int:
         print(read_summary(args.file).format())
         return 0
     open_recording(args.file)  # a clear error before any viewer starts
-    return int(subprocess.call(viewer_command(args.file)))
+    if not args.web:
+        return int(subprocess.call(viewer_command(args.file)))
+    from . import config
+
+    port = config.integer("--port", args.port, minimum=1024, maximum=65535)
+    grpc = config.integer("--grpc-port", args.grpc_port, minimum=1024, maximum=65535)
+    cmd = viewer_command(args.file) + ["--serve-web", "--web-viewer-port", str(port), "--port", str(grpc)]
+    print(f"serving the web viewer: open http://localhost:{port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc}%2Fproxy\n"
+          f"from another machine, tunnel both ports first: ssh -L {port}:localhost:{port} -L {grpc}:localhost:{grpc} "
+          "THIS_HOST\n(Ctrl-C stops the server)", flush=True)
+    return int(subprocess.call(cmd))
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -456,6 +466,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help="recording written with --rerun FILE.rrd")
     p.add_argument("--summary", action="store_true",
                    help="print every entity and its number of samples per timeline (no viewer)")
+    p.add_argument("--web", action="store_true",
+                   help="serve Rerun's web viewer over HTTP instead (headless machines, clusters) and print its URL")
+    p.add_argument("--port", type=int, default=9090, help="--web: HTTP port of the web viewer (default 9090)")
+    p.add_argument("--grpc-port", type=int, default=9876, help="--web: port of the data server (default 9876)")
     p.set_defaults(func=_view)
     return parser
 

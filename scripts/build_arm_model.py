@@ -202,6 +202,11 @@ def wrap_geoms(body: str, indent: str) -> list[str]:
     return out
 
 
+def attachments(body: str, indent: str) -> list[str]:
+    """Everything a body carries besides its geometry: wrapping surfaces, path and marker sites."""
+    return wrap_geoms(body, indent) + path_sites(body, indent) + marker_sites(body, indent)
+
+
 def marker_sites(body: str, indent: str) -> list[str]:
     return [f'{indent}<site name="{n}" pos="{fmt(mj(p))}" class="marker"/>'
             for n, (b, p) in MARKERS.items() if b == body]
@@ -299,24 +304,19 @@ def document() -> str:
     a("    <!-- OpenSim's ground: thorax, scapula and clavicle (muscle origins), fixed -->")
     a('    <body name="ground" pos="0 0 0">')
     a('      <geom class="bone" fromto="-0.08 0 -0.25 -0.08 0 0.15" size="0.09" rgba="0.9 0.87 0.8 0.3"/>')
-    L.extend(wrap_geoms("ground", "      "))
-    L.extend(path_sites("ground", "      "))
-    L.extend(marker_sites("ground", "      "))
+    L.extend(attachments("ground", "      "))
     elbow = mj(ELBOW_IN_HUMERUS)
     wrist = mj(WRIST_IN_FOREARM)
     a(f'      <body name="r_humerus" pos="{fmt(mj(SHOULDER_IN_GROUND))}">')
     a(f"        {inertial('r_humerus')}")
     a(f"        {joint('r_shoulder_elev', SHOULDER_AXIS)}")
     a(f'        <geom class="bone" fromto="0 0 0 {fmt(elbow)}" size="0.025"/>')
-    L.extend(wrap_geoms("r_humerus", "        "))
-    L.extend(path_sites("r_humerus", "        "))
-    L.extend(marker_sites("r_humerus", "        "))
+    L.extend(attachments("r_humerus", "        "))
     a(f'        <body name="r_ulna_radius_hand" pos="{fmt(elbow)}">')
     a(f"          {inertial('r_ulna_radius_hand')}")
     a(f"          {joint('r_elbow_flex', ELBOW_AXIS)}")
     a(f'          <geom class="bone" fromto="0 0 0 {fmt(wrist)}" size="0.02"/>')
-    L.extend(path_sites("r_ulna_radius_hand", "          "))
-    L.extend(marker_sites("r_ulna_radius_hand", "          "))
+    L.extend(attachments("r_ulna_radius_hand", "          "))
     a("          <!-- massless: the hand's mass is in r_ulna_radius_hand, as in the reference -->")
     a(f'          <body name="hand" pos="{fmt(wrist)}">')
     a(f'            <geom class="bone" fromto="0 0 0 {fmt(mj(hand_site()))}" size="0.025"/>')

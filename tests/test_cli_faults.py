@@ -174,7 +174,7 @@ def test_ctrl_c_stops_a_solve_in_seconds_and_keeps_the_old_result(files, tmp_pat
     import sys
 
     before = {p.name: p.read_bytes() for p in files["result"].iterdir()}
-    cmd = [sys.executable, "-c", "import sys; from mjgait.cli import main; sys.exit(main())",
+    cmd = [sys.executable, "-X", "faulthandler", "-c", "import sys; from mjgait.cli import main; sys.exit(main())",
            "predict", "--intervals", "6", "--out", str(files["result"]), "--force", "--print-every", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))

@@ -257,7 +257,17 @@ def solve(problem: Problem | MultipleShooting, guess: Guess, *, options: dict | 
           warm: bool = False, nthread: int | None = None, print_every: int = 10,
           callback: IterationCallback | None = None, stream=None, meta: dict | None = None) -> Solution:
     """Solve from a guess.  ``warm`` adds options suited to starting near a solution."""
-    ms = problem if isinstance(problem, MultipleShooting) else MultipleShooting(problem, nthread=nthread)
+    owned = not isinstance(problem, MultipleShooting)
+    ms = MultipleShooting(problem, nthread=nthread) if owned else problem
+    try:
+        return _solve(ms, guess, options=options, warm=warm, print_every=print_every, callback=callback,
+                      stream=stream, meta=meta)
+    finally:
+        if owned:  # stop its worker threads now, also on Ctrl-C, not at interpreter exit
+            ms.close()
+
+
+def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, callback, stream, meta) -> Solution:
     stream = stream or sys.stdout
     y0 = ms.initial_point(guess)
     lo, hi = ms.bounds()
