@@ -79,22 +79,39 @@ def refit_slack_lengths(spec: mujoco.MjSpec) -> None:
 EXO_MASS = 0.83  # kg added at each assisted ankle (seed ch. 4)
 
 
+EXO_RANGE_DEG = (-30.0, 20.0)
+"""The device's range of motion (seed ch. 4, after Witte et al. 2015): 30 deg
+plantarflexion to 20 deg dorsiflexion (ankle_angle: + = dorsiflexion)."""
+EXO_STOP_STIFFNESS = 1000.0
+"""N m/rad of the device's end stops (damped limits), ~3x the anatomical limit's: a
+device torque of 77 N m then passes the stop by ~4 deg.  Stiffer stops need a shorter
+physics step than the walking problem's ~3.7 ms (the foot alone would oscillate at
+omega*dt ~ 2 for 3000 N m/rad)."""
+
+
 def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float = 1.0,
-                      mass: float = EXO_MASS, body_mass: float = 76.8) -> SpecEdit:
+                      mass: float = EXO_MASS, body_mass: float = 76.8,
+                      range_deg: tuple[float, float] | None = EXO_RANGE_DEG) -> SpecEdit:
     """An ideal ankle-plantarflexion torque in parallel with each listed ankle (seed ch. 4).
 
     Adds a motor actuator ``exo_<side>`` on ``ankle_angle_<side>`` with control in [0, 1]
     and torque -ctrl * torque_per_kg * body_mass (negative = plantarflexion), and the
     device mass as a small welded body on the distal tibia, 5 cm above the ankle centre.
+    ``range_deg`` moves the assisted ankle's passive limits to the device's range (None:
+    the model's own); the model must have them (damped limits or limit spring tendons).
     """
     if not sides or any(s not in ("r", "l") for s in sides):
         raise ConfigError(f"exoskeleton sides must be 'r' and/or 'l', got {sides}")
     if not (np.isfinite(torque_per_kg) and torque_per_kg > 0):
         raise ConfigError(f"exoskeleton torque limit must be positive, got {torque_per_kg}")
     limit = torque_per_kg * body_mass
+    if range_deg is not None and not (len(range_deg) == 2 and range_deg[0] < 0 < range_deg[1]):
+        raise ConfigError(f"exoskeleton range must be (plantarflexion < 0, dorsiflexion > 0) deg, got {range_deg}")
 
     def edit(spec: mujoco.MjSpec) -> None:
         for side in sides:
+            if range_deg is not None:
+                _set_joint_range_limit(spec, f"ankle_angle_{side}", *np.radians(range_deg))
             talus = spec.body(f"talus_{side}")
             tibia = spec.body(f"tibia_{side}")
             if talus is None or tibia is None:
@@ -115,8 +132,28 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
                               biasprm=[0.0] * 10, dynprm=[1.0] + [0.0] * 9, ctrllimited=True,
                               ctrlrange=[0.0, 1.0], lengthrange=[0.0, 0.0])
 
-    edit.__name__ = f"ankle_exoskeleton_{''.join(sides)}_{torque_per_kg:g}Nm_per_kg"
+    edit.__name__ = f"ankle_exoskeleton_{''.join(sides)}_{torque_per_kg:g}Nm_per_kg" + (
+        "" if range_deg is None else f"_range_{range_deg[0]:g}_{range_deg[1]:g}deg")
     return edit
+
+
+def _set_joint_range_limit(spec: mujoco.MjSpec, joint: str, lo: float, hi: float) -> None:
+    """Move the passive limits of ``joint`` (rad) to a device's end stops: its damped-limit
+    actuator's range (stiffened to EXO_STOP_STIFFNESS), or its limit spring tendon's dead band."""
+    from .limits import PREFIX  # noqa: PLC0415
+
+    for act in spec.actuators:
+        if act.name == PREFIX + joint:
+            prm = np.array(act.gainprm, dtype=float)
+            prm[1], prm[2] = lo, hi
+            prm[3] = prm[4] = max(prm[3], EXO_STOP_STIFFNESS)
+            act.gainprm = prm
+            return
+    for t in spec.tendons:
+        if t.name == PREFIX + joint:
+            t.springlength = [lo, hi]
+            return
+    raise ModelError(f"no passive limit on '{joint}' to set the exoskeleton's range on")
 
 
 # ---------------------------------------------------------------- tendon compliance
