@@ -44,9 +44,9 @@ def test_the_device_sets_its_range_on_the_assisted_ankle_only():
     from mjgait.variants import EXO_RANGE_DEG, EXO_STOP_STIFFNESS, GAIT_VARIANTS, ankle_exoskeleton
 
     mj = load_gait(edits=(*GAIT_VARIANTS["compliant"], ankle_exoskeleton(("r",)))).mj
-    r, l = (mj.actuator(f"limit_ankle_angle_{s}").id for s in "rl")
-    assert np.allclose(np.degrees(mj.actuator_gainprm[r, 1:3]), EXO_RANGE_DEG)
-    assert mj.actuator_gainprm[r, 3] == EXO_STOP_STIFFNESS and mj.actuator_gainprm[l, 3] < EXO_STOP_STIFFNESS
-    assert np.degrees(mj.actuator_gainprm[l, 1]) < EXO_RANGE_DEG[0]  # the other ankle keeps its own range
+    right, left = (mj.actuator(f"limit_ankle_angle_{s}").id for s in "rl")
+    assert np.allclose(np.degrees(mj.actuator_gainprm[right, 1:3]), EXO_RANGE_DEG)
+    assert mj.actuator_gainprm[right, 3] == EXO_STOP_STIFFNESS and mj.actuator_gainprm[left, 3] < EXO_STOP_STIFFNESS
+    assert np.degrees(mj.actuator_gainprm[left, 1]) < EXO_RANGE_DEG[0]  # the other ankle keeps its own range
     with pytest.raises(ConfigError, match="range"):
         ankle_exoskeleton(("r",), range_deg=(10.0, 20.0))
