@@ -40,6 +40,13 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got '{text}'") from None
 
 
+def _weights(text: str):
+    """``--weights``: numbers, 'seed', or a file path."""
+    if text.strip().lower() == "seed" or text.strip().lower().endswith(".json"):
+        return text.strip()
+    return _floats(text)
+
+
 def _walking_job(args: argparse.Namespace):
     from .studies.walking import WalkingJob
 
@@ -422,8 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("predict", help="predictive walking simulation (half cycle, symmetric, free cadence)")
     p.add_argument("--cost", default="J11", help="cost function name (default J11)")
-    p.add_argument("--weights", type=_floats, default=None,
-                   help="comma-separated cost weights (J11: w1..w4, default 93.72,21.03,5.13,41.03)")
+    p.add_argument("--weights", type=_weights, default=None,
+                   help="cost weights: comma-separated numbers, 'seed' (the seed's), or an identified-weights "
+                        "JSON file (default: the weights identified for the model variant where mjgait has "
+                        "them, else the seed's)")
     _add_walking_args(p)
     p.set_defaults(func=_predict)
 

@@ -258,15 +258,20 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
 
 
 def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=None) -> tuple[Solution, dict]:
-    """Predictive walking: min cost at the prescribed speed, free stride frequency."""
+    """Predictive walking: min cost at the prescribed speed, free stride frequency.
+
+    ``weights``: None (the default for the model variant, :func:`mjgait.weights.resolve_weights`),
+    ``"seed"``, a weights file, or the cost's parameters."""
     stream = stream or sys.stdout
+    from ..weights import resolve_weights  # noqa: PLC0415
+
     folder = job.check()
-    cost = make_cost(cost_name, weights)  # unknown names / wrong weight counts fail here
+    values, source = resolve_weights(cost_name, job.variant, weights)  # bad names, counts, files fail here
+    cost = make_cost(cost_name, values or None)
     model = job.model()
     reference = read_reference(job.reference, model)
     t0 = time.perf_counter()
-    extra: dict = {"cost_name": cost_name.upper(),
-                   "weights": None if weights is None else [float(w) for w in weights]}
+    extra: dict = {"cost_name": cost_name.upper(), "weights": list(values), "weights_source": source}
     if job.guess is not None:
         guess = load_guess(job.guess, model, job.n_intervals)
         extra["guess"] = str(job.guess)
