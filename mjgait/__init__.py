@@ -7,13 +7,22 @@ cost weights) -> ``studies`` (the jobs and chapter studies) -> the ``mjgait`` co
 
 import os as _os
 
-if "DISPLAY" not in _os.environ and "WAYLAND_DISPLAY" not in _os.environ:
-    # Headless: MuJoCo picks its OpenGL platform when first imported; offscreen EGL is the
-    # one that works without a display (mjgait render).  A user's own MUJOCO_GL wins.
-    _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .errors import ConfigError, MjgaitError, ModelError, ReferenceDataError
-from .model import Model, load_gait, load_model
+def _default_gl() -> None:
+    """Headless: MuJoCo picks its OpenGL platform when first imported; offscreen EGL is
+    the one that works without a display (mjgait render), if its library is installed.
+    A user's own MUJOCO_GL wins."""
+    import ctypes.util
+
+    headless = "DISPLAY" not in _os.environ and "WAYLAND_DISPLAY" not in _os.environ
+    if headless and "MUJOCO_GL" not in _os.environ and ctypes.util.find_library("EGL"):
+        _os.environ["MUJOCO_GL"] = "egl"
+
+
+_default_gl()
+
+from .errors import ConfigError, MjgaitError, ModelError, ReferenceDataError  # noqa: E402
+from .model import Model, load_gait, load_model  # noqa: E402
 
 __version__ = "0.1.0"
 

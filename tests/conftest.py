@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
-if "DISPLAY" not in os.environ and "WAYLAND_DISPLAY" not in os.environ:
-    # as mjgait does, before any test module imports mujoco: offscreen rendering (test_render)
-    os.environ.setdefault("MUJOCO_GL", "egl")
+import mjgait  # noqa: E402,F401  - sets MUJOCO_GL (headless, EGL present) before any test imports mujoco
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
