@@ -60,8 +60,13 @@ def _with_logger(args: argparse.Namespace, name: str, run):
     """Run a walking job with an optional Rerun logger attached (``--rerun``)."""
     job = _walking_job(args)
     job.check()  # before loading the model: bad input fails cleanly, nothing written
-    logger = logger_from_args(args, job.model(), name)
+    model = job.model()
+    logger = logger_from_args(args, model, name)
     with logger or contextlib.nullcontext():
+        if logger is not None and job.reference is not None:
+            from .studies.walking import read_reference
+
+            logger.log_reference(read_reference(job.reference, model))
         job.callback = logger
         sol, summary = run(job)
         if logger is not None:

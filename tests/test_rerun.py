@@ -187,3 +187,19 @@ def test_command_line_helpers(gait, tmp_path):
         RerunLogger(gait)
     with pytest.raises(ConfigError, match="non-negative"):
         RerunLogger(gait, path=tmp_path / "x.rrd", every=-1)
+
+
+def test_reference_band_beside_the_curves(gait, tmp_path):
+    from mjgait.reference import GaitCycle, uniform_pct
+
+    pct = uniform_pct(50)
+    knee = -np.radians(30.0) * np.sin(np.pi * pct / 100.0)
+    cycle = GaitCycle(pct=pct, mean={"knee_angle_r": knee, "grf_vertical_r": 700.0 + 0 * pct},
+                      sd={"knee_angle_r": np.full(50, np.radians(5.0))}, body_weight_n=700.0)
+    path = tmp_path / "ref.rrd"
+    with RerunLogger(gait, name="ref", path=path) as logger:
+        logger.log_reference(cycle)
+    s = read_summary(path)
+    for leaf in ("mean", "lo", "hi"):
+        assert s.samples(f"curves/joint_angles/knee_angle_r_ref/{leaf}", GAIT_CYCLE_PCT) == 100
+    assert s.samples("curves/grf/r/vertical_ref/mean", GAIT_CYCLE_PCT) == 100

@@ -17,6 +17,8 @@ Entity layout (``<body>``, ``<side>``, ... are model names)::
     curves/joint_angles/<joint>         Scalars, deg (hinge joints)
     curves/joint_positions/<joint>      Scalars, m (slide joints)
     curves/grf/<side>/<axis>            Scalars, %BW of the ground reaction on the foot (foreaft, lateral, vertical)
+    curves/joint_angles/<var>_ref/<mean|lo|hi>, curves/grf/<side>/<axis>_ref/...
+                                        Scalars, a measured gait's mean and mean -/+ SD (log_reference)
     curves/activations/<muscle>         Scalars, 0..1
     curves/devices/<actuator>/control   Scalars, control of each actuator that is not a muscle
     curves/devices/<actuator>/torque    Scalars, gear x actuator force, N m (hinge joint; else .../force, N)
@@ -73,6 +75,7 @@ if TYPE_CHECKING:  # rerun (~1 s to import) is imported where used, so building 
 
     from ..bilevel import GenerationInfo
     from ..ocp import MultipleShooting, Solution
+    from ..reference import GaitCycle
 
 APPLICATION_ID = "mjgait"
 ITERATION = "iteration"
@@ -587,6 +590,32 @@ class RerunLogger:
             self._styled.add(entity)
         self._stream.send_columns(entity, indexes=indexes,
                                   columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
+
+    def log_reference(self, cycle: GaitCycle) -> None:
+        """A measured gait's mean and mean ± SD beside the simulated curves, on the
+        percent-of-stride timeline: ``curves/joint_angles/<var>_ref/{mean,lo,hi}`` (deg)
+        and ``curves/grf/<side>/<axis>_ref/...`` (%BW; needs the cycle's body weight for
+        GRFs in N)."""
+        import rerun as rr  # noqa: PLC0415
+
+        self._check_open()
+        pct = np.arange(100)
+        cyc = cycle.resample(pct.astype(float))
+        idx = [rr.TimeColumn(GAIT_CYCLE_PCT, sequence=pct)]
+        for var, mean in cyc.mean.items():
+            sd = cyc.sd.get(var, np.zeros_like(mean))
+            if var.split("_")[0] in ("hip", "knee", "ankle", "mtp", "pelvis") and not var.endswith("_pctbw"):
+                base, conv = _entity("curves", "joint_angles", f"{var}_ref"), np.degrees
+            elif var.startswith("grf_") and not var.endswith("_pctbw") and cycle.body_weight_n:
+                axis, side = var[len("grf_"):].rsplit("_", 1)
+                base, conv = _entity("curves", "grf", side, f"{axis}_ref"), (lambda v: 100.0 * v / cycle.body_weight_n)
+            elif var.startswith("grf_") and var.endswith("_pctbw"):
+                axis, side = var[len("grf_"):-len("_pctbw")].rsplit("_", 1)
+                base, conv = _entity("curves", "grf", side, f"{axis}_ref"), np.asarray
+            else:
+                continue
+            for leaf, values in (("mean", mean), ("lo", mean - sd), ("hi", mean + sd)):
+                self._scalars(f"{base}/{leaf}", idx, conv(values), f"{var} data {leaf if leaf != 'mean' else 'mean'}")
 
     def _log_costs(self, it: int, total: float, parts: dict[str, float]) -> None:
         import rerun as rr  # noqa: PLC0415
