@@ -114,8 +114,6 @@ CASES = {
     "resume nothing": (["bilevel", "synthetic", "--out", "{out}", "--resume"], "nothing to resume"),
     "experimental reference binary": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}"],
                                       "--reference"),
-    "experimental tolx negative": (["bilevel", "experimental", "--out", "{out}", "--reference", str(DATA),
-                                    "--tolx=-1"], "--tolx"),
     # others
     "info unknown model": (["info", "{tmp}/nomodel.xml"], "nomodel"),
     "view missing recording": (["view", "{tmp}/none.rrd"], "none.rrd"),
@@ -125,6 +123,8 @@ CASES = {
     "toy popsize 0": (["bilevel", "toy", "--out", "{out}", "--popsize", "0"], "--popsize"),
 }
 DATA_CASES = {
+    "experimental tolx negative": (["bilevel", "experimental", "--out", "{out}", "--reference", str(DATA),
+                                    "--tolx=-1"], "--tolx"),
     "reference angles x57": (WALK + ["--reference", "{deg57}"], "plausible"),
     "track reference angles x57": (["track", "--out", "{out}", "--reference", "{deg57}"], "plausible"),
     "reference NaN column": (WALK + ["--reference", "{nan_knee}"], "knee_angle"),
