@@ -224,7 +224,7 @@ def _add_walking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--guess", type=Path, default=None, help="solution.npz (or its folder) to start from")
     p.add_argument("--reference", type=Path, default=None,
                    help="gait-cycle CSV to compare with (E, e in SD units; also plotted)")
-    p.add_argument("--variant", default=DEFAULT_GAIT_VARIANT, choices=sorted(GAIT_VARIANTS),
+    p.add_argument("--variant", default=DEFAULT_GAIT_VARIANT, metavar="{" + ",".join(GAIT_VARIANTS) + "}",
                    help=f"model variant (default {DEFAULT_GAIT_VARIANT}; 'table-s1' = Table S-1 slack lengths)")
     p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
     p.add_argument("--max-iter", type=int, default=2000, help="IPOPT iteration limit")

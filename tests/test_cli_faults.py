@@ -82,6 +82,7 @@ CASES = {
     "substeps 0": (WALK + ["--substeps", "0"], "--substeps"),
     "print-every -5": (["predict", "--out", "{out}", "--print-every=-5"], "--print-every"),
     "unknown cost": (WALK + ["--cost", "J99"], "J99"),
+    "unknown variant": (WALK + ["--variant", "nope"], "known: compliant, rigid, table-s1"),
     "weights count": (WALK + ["--weights", "1,2"], "weight"),
     "weights nan": (WALK + ["--weights", "nan,1,1,1"], "finite"),
     "weights negative": (WALK + ["--weights=-1,1,1,1"], "weight"),
