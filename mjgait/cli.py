@@ -299,10 +299,12 @@ def _render(args: argparse.Namespace) -> int:
 def _arm(args: argparse.Namespace) -> int:
     from .studies.arm import run_arm
 
-    summary = run_arm(args.device, args.motor, args.task, Path(args.out), n_intervals=args.intervals,
-                      rotor_inertia=not args.no_rotor_inertia, zero_final_velocity=args.zero_final_velocity,
-                      options={"max_iter": args.max_iter}, nthread=args.threads,
-                      print_every=0 if args.quiet else args.print_every, force=args.force)
+    logger = logger_from_args(args, None, f"arm {args.task} {args.device}")
+    with logger or contextlib.nullcontext():
+        summary = run_arm(args.device, args.motor, args.task, Path(args.out), n_intervals=args.intervals,
+                          rotor_inertia=not args.no_rotor_inertia, zero_final_velocity=args.zero_final_velocity,
+                          options={"max_iter": args.max_iter}, nthread=args.threads,
+                          print_every=0 if args.quiet else args.print_every, force=args.force, logger=logger)
     keys = ("success", "status", "iterations", "wall_s", "mean_activation_pct", "tracking_rms_deg",
             "peak_device_torque_nm", "peak_voltage_v", "peak_current_a", "peak_rotor_speed_rad_s")
     parts = [f"{k}={summary[k]:.4g}" if isinstance(summary[k], float) else f"{k}={summary[k]}"
@@ -332,6 +334,7 @@ def _add_arm_parser(sub) -> None:
     p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--force", action="store_true", help="replace a result already in --out")
+    add_rerun_argument(p)
     p.set_defaults(func=_arm)
 
 

@@ -476,8 +476,10 @@ class ArmResult:
 
 
 def solve_arm(case: ArmCase, *, guess: Guess | None = None, options: dict | None = None,
-              nthread: int | None = None, print_every: int = 0, stream=None, fallback: bool = True) -> ArmResult:
-    """Build and solve one case; nothing is written.
+              nthread: int | None = None, print_every: int = 0, stream=None, fallback: bool = True,
+              callback=None) -> ArmResult:
+    """Build and solve one case; nothing is written (``callback``: an IPOPT iteration
+    callback, e.g. a Rerun logger).
 
     The task's Hessian (TASK_OPTIONS) is tried first (at most FIRST_ATTEMPT_MAX_ITER
     iterations); if that solve does not converge and ``fallback`` is on, the other one is
@@ -507,7 +509,7 @@ def solve_arm(case: ArmCase, *, guess: Guess | None = None, options: dict | None
             if n == 0 and len(hessians) > 1:  # converging runs need < 200 (GN) / 600 (L-BFGS) here
                 opts["max_iter"] = min(int(opts["max_iter"]), FIRST_ATTEMPT_MAX_ITER)
             sol = solve(ms, guess, options=opts, print_every=print_every, stream=stream or sys.stdout,
-                        meta={"problem": ms.problem.name, "hessian": HESSIAN_LABEL[hessian]})
+                        callback=callback, meta={"problem": ms.problem.name, "hessian": HESSIAN_LABEL[hessian]})
             attempts.append({"hessian": HESSIAN_LABEL[hessian], "success": sol.success, "status": sol.status,
                              "iterations": sol.iterations, "wall_s": sol.wall_s, "cost": sol.cost})
             if sol.success:
@@ -546,7 +548,8 @@ def adapt_guess(guess: Guess, model: Model, n_intervals: int) -> Guess:
 def run_arm(device: str, motor: str | DCMotor | None, task: str, out: str | Path, *,
             n_intervals: int = N_INTERVALS, rotor_inertia: bool = True, zero_final_velocity: bool = False,
             tracking_weight: float = TRACKING_WEIGHT, guess: Guess | None = None, options: dict | None = None,
-            nthread: int | None = None, print_every: int = 0, force: bool = False, stream=None) -> dict:
+            nthread: int | None = None, print_every: int = 0, force: bool = False, stream=None,
+            logger=None) -> dict:
     """Solve one chapter-6 case and write summary.json, solution.npz/.json, signals.csv and
     figures (kinematics, activations, device, convergence) into ``out``; returns the summary.
 
@@ -562,7 +565,10 @@ def run_arm(device: str, motor: str | DCMotor | None, task: str, out: str | Path
         config.integer("--max-iter", options["max_iter"], minimum=0)
     folder = ResultFolder(out, force=force, what="an arm result")
     t0 = time.perf_counter()
-    res = solve_arm(case, guess=guess, options=options, nthread=nthread, print_every=print_every, stream=stream)
+    res = solve_arm(case, guess=guess, options=options, nthread=nthread, print_every=print_every, stream=stream,
+                    callback=logger)
+    if logger is not None:  # a RerunLogger: the solved lift, its curves and the IPOPT history
+        logger.log_solution(res.solution, res.model)
     with folder.staging() as staged:
         _write_arm(staged, case, res, t0)
     return res.summary
