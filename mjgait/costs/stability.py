@@ -74,51 +74,75 @@ class BaseOfSupport(CostTerm):
 
 # ---------------------------------------------------------------- smoothness
 @dataclass
-class ComJerk(CostTerm):
-    """scale * (1/T) integral (d^3 CoM_axis / dt^3)^2 dt  (J8, J11).
+class _ForceRate(CostTerm):
+    """scale * (1/T) integral |d(sum of the feet's force on axis)/dt / norm|^p dt, the rate
+    taken between consecutive samples of the contact force sensors (force on the floor,
+    hence the sign).  Subclasses say the norm, the exponent and the name's prefix."""
 
-    The only external forces are gravity and the ground reaction, so the CoM jerk is
-    d(GRF_total)/dt / M; it is taken from consecutive samples of the feet's contact
-    force sensors ('grf_r', 'grf_l': force on the floor, hence the sign), which avoids
-    differentiating a position three times.
-    """
-
-    axis: int = 0  # 0 fore-aft (x), 2 vertical (z)
+    axis: int = 0
     scale: float = 1e-6
     sensors: tuple[str, ...] = ("grf_r", "grf_l")
     name: str = ""
+    PREFIX = ""
 
     def __post_init__(self):
         if not self.name:
-            self.name = "com_jerk_" + {0: "x", 1: "y", 2: "z"}[self.axis]
+            self.name = self.PREFIX + {0: "x", 1: "y", 2: "z"}[self.axis]
 
     def columns(self, model, layout):
         return {"force": np.array([layout.index(f"{s}:{self.axis}") for s in self.sensors])}
 
+    def _norm(self, model) -> float:
+        raise NotImplementedError
+
+    def _exponent(self) -> float:
+        return 2.0
+
     def value_grad(self, traj):
         cols = self.cols(traj)["force"]
-        mass = traj.model.total_mass
+        norm = self._norm(traj.model)
         f = traj.samples[:, cols]
         nxt, src = traj.next_samples(cols)
-        # force on the body = -sensor; jerk = d/dt (sum of body forces) / M
-        jerk = -(nxt - f).sum(axis=1) / (traj.dt * mass)
-        val = self.scale * float(np.mean(jerk**2))
-        c = 2.0 * self.scale / traj.K * jerk  # dval/djerk
-        djerk_df = 1.0 / (traj.dt * mass)  # d jerk / d f_k (per column); d/d nxt = -that
+        rate = -(nxt - f).sum(axis=1) / (traj.dt * norm)  # force on the body = -sensor
+        d = 1.0 / (traj.dt * norm)  # d rate / d f_k (per column); d/d next = -d
+        p = self._exponent()
+        if p == 2.0:
+            val = self.scale * float(np.mean(rate**2))
+            c = 2.0 * self.scale / traj.K * rate  # d val / d rate
+        else:
+            val = self.scale * float(np.mean(np.abs(rate) ** p))
+            c = self.scale / traj.K * p * np.abs(rate) ** (p - 1) * np.sign(rate)
         g = np.zeros_like(traj.samples)
-        g[:, cols] += (c * djerk_df)[:, None]
-        g[1:, cols] -= (c[:-1] * djerk_df)[:, None]
-        g[0, src] -= c[-1] * djerk_df
-        # d val / d T: jerk ∝ 1/dt ∝ 1/T, val ∝ jerk^2 -> -2 val / T
-        return val, CostGrad(samples=g, T=-2.0 * val / traj.T)
+        g[:, cols] += (c * d)[:, None]
+        g[1:, cols] -= (c[:-1] * d)[:, None]
+        g[0, src] -= c[-1] * d
+        # d val / d T: rate ∝ 1/dt ∝ 1/T, val ∝ rate^p -> -p val / T
+        return val, CostGrad(samples=g, T=-p * val / traj.T)
 
     def residuals(self, traj):
-        return _difference_residuals(traj, self.cols(traj)["force"], 1.0 / (traj.dt * traj.model.total_mass),
+        if self._exponent() != 2.0:
+            return None
+        return _difference_residuals(traj, self.cols(traj)["force"], 1.0 / (traj.dt * self._norm(traj.model)),
                                      2.0 * self.scale / traj.K)
 
 
 @dataclass
-class GrfRate(CostTerm):
+class ComJerk(_ForceRate):
+    """scale * (1/T) integral (d^3 CoM_axis / dt^3)^2 dt  (J8, J11).
+
+    The only external forces are gravity and the ground reaction, so the CoM jerk is
+    d(GRF_total)/dt / M: the rate of the summed contact force over the body mass, which
+    avoids differentiating a position three times.
+    """
+
+    PREFIX = "com_jerk_"
+
+    def _norm(self, model) -> float:
+        return model.total_mass
+
+
+@dataclass
+class GrfRate(_ForceRate):
     """scale * (1/T) integral |d(GRF_axis)/dt / norm|^p dt for J9 (p=2, norm = Mg)
     and J10 (p=4).  Uses the summed force of both feet."""
 
@@ -126,38 +150,13 @@ class GrfRate(CostTerm):
     exponent: float = 2.0
     scale: float = 1e-7
     normalise_by_weight: bool = True
-    sensors: tuple[str, ...] = ("grf_r", "grf_l")
-    name: str = ""
+    PREFIX = "grf_rate_"
 
-    def __post_init__(self):
-        if not self.name:
-            self.name = "grf_rate_" + {0: "x", 1: "y", 2: "z"}[self.axis]
+    def _norm(self, model) -> float:
+        return model.weight if self.normalise_by_weight else 1.0
 
-    def columns(self, model, layout):
-        return {"force": np.array([layout.index(f"{s}:{self.axis}") for s in self.sensors])}
-
-    def value_grad(self, traj):
-        cols = self.cols(traj)["force"]
-        norm = traj.model.weight if self.normalise_by_weight else 1.0
-        f = traj.samples[:, cols]
-        nxt, src = traj.next_samples(cols)
-        rate = -(nxt - f).sum(axis=1) / (traj.dt * norm)
-        p = self.exponent
-        val = self.scale * float(np.mean(np.abs(rate) ** p))
-        c = self.scale / traj.K * p * np.abs(rate) ** (p - 1) * np.sign(rate)
-        d = 1.0 / (traj.dt * norm)
-        g = np.zeros_like(traj.samples)
-        g[:, cols] += (c * d)[:, None]
-        g[1:, cols] -= (c[:-1] * d)[:, None]
-        g[0, src] -= c[-1] * d
-        return val, CostGrad(samples=g, T=-p * val / traj.T)
-
-    def residuals(self, traj):
-        if self.exponent != 2.0:
-            return None
-        norm = traj.model.weight if self.normalise_by_weight else 1.0
-        return _difference_residuals(traj, self.cols(traj)["force"], 1.0 / (traj.dt * norm),
-                                     2.0 * self.scale / traj.K)
+    def _exponent(self) -> float:
+        return self.exponent
 
 
 def _difference_residuals(traj: Trajectory, cols: np.ndarray, gain: float, weight: float) -> Residuals:
