@@ -28,15 +28,19 @@ def limit_mask(mj: mujoco.MjModel) -> np.ndarray:
 
 
 def add_limit(spec: mujoco.MjSpec, joint: str, lo: float, hi: float, stiffness: float, damping: float,
-              width: float = WIDTH) -> None:
-    """A passive limit actuator ``limit_<joint>`` (moments in N m/rad and N m s/rad)."""
-    if not (lo < hi and stiffness >= 0 and damping >= 0 and width > 0):
-        raise ModelError(f"limit on '{joint}' needs lo < hi and stiffness, damping >= 0, width > 0")
-    spec.add_actuator(name=PREFIX + joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+              width: float = WIDTH, *, stiffness_hi: float | None = None, name: str | None = None) -> None:
+    """A passive limit actuator ``limit_<joint>`` (or ``name``; moments in N m/rad and
+    N m s/rad): ``stiffness`` below ``lo``, ``stiffness_hi`` (default the same) above
+    ``hi``; ``lo == hi`` makes a two-sided spring about that angle whose stiffness
+    changes there (e.g. a prosthetic ankle)."""
+    k_hi = stiffness if stiffness_hi is None else stiffness_hi
+    if not (lo <= hi and min(stiffness, k_hi, damping) >= 0 and width > 0):
+        raise ModelError(f"limit on '{joint}' needs lo <= hi and stiffness, damping >= 0, width > 0")
+    spec.add_actuator(name=name or PREFIX + joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                       gear=[1, 0, 0, 0, 0, 0], dyntype=mujoco.mjtDyn.mjDYN_NONE,
                       gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_USER,
                       dynprm=[0.0] * 9 + [LIMIT],
-                      gainprm=[0.0, lo, hi, stiffness, stiffness, damping, width, 0.0, 0.0, 0.0],
+                      gainprm=[0.0, lo, hi, stiffness, k_hi, damping, width, 0.0, 0.0, 0.0],
                       biasprm=[0.0] * 10, ctrllimited=True, ctrlrange=[0.0, 1.0], lengthrange=[0.0, 0.0],
                       group=5)
 

@@ -371,9 +371,17 @@ GAIT_SENSORS = ("grf_r", "grf_l", "com", "com_vel", "head", "heel_r", "toe_r", "
 
 def load_gait(source: str | Path = "gait2d", edits: Sequence[SpecEdit] = (), *,
               muscles: Iterable[str] | None = None) -> Model:
-    """Load the walking model and check that it has the 11 DOF, muscles and sensors."""
-    return load_model(source, edits, require_joints=GAIT_JOINTS,
-                      require_actuators=GAIT_MUSCLES if muscles is None else muscles,
+    """Load the walking model and check that it has the 11 DOF, muscles and sensors,
+    less what the edits remove: an edit may declare ``edit.removes = (actuators, joints)``
+    (an amputation removes muscles and a joint)."""
+    gone_act, gone_jnt = set(), set()
+    for edit in edits:
+        acts, joints = getattr(edit, "removes", ((), ()))
+        gone_act.update(acts)
+        gone_jnt.update(joints)
+    required = GAIT_MUSCLES if muscles is None else tuple(muscles)
+    return load_model(source, edits, require_joints=[j for j in GAIT_JOINTS if j not in gone_jnt],
+                      require_actuators=[a for a in required if a not in gone_act],
                       require_sensors=GAIT_SENSORS)
 
 

@@ -7,6 +7,8 @@ extra model files) means one source model and every difference stated in code.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
@@ -199,10 +201,177 @@ def damped_limits(spec: mujoco.MjSpec) -> None:
     damp_tendon_limits(spec)
 
 
+
+
+# ---------------------------------------------------------------- transtibial amputee (ch. 5)
+AMPUTATED_MUSCLES = ("gas", "sol", "dor")
+"""Muscles removed below the amputation (seed ch. 5): 15 muscles remain."""
+
+
+@dataclass(frozen=True)
+class Prosthesis:
+    """A passive prosthetic foot on a rigid socket (seed ch. 5).  The seed names its
+    prosthesis (LaPrè et al. 2014) but gives no numbers: these are assumptions from open
+    amputee models and the prosthetic-foot literature, stated in docs/model.md and meant
+    to be swept.  Angles rad, moments N m/rad, masses kg, inertia kg m^2 about the ankle."""
+
+    dorsiflexion_stiffness: float = 500.0  # forefoot keel, + ankle_angle
+    plantarflexion_stiffness: float = 100.0  # heel, - ankle_angle
+    damping: float = 2.0  # N m s/rad, everywhere
+    stop_deg: float = 20.0  # end stops at +-20 deg, as passive moments
+    stop_stiffness: float = 1000.0  # added beyond the stops (as the exoskeleton's)
+    foot_mass: float = 0.6
+    foot_inertia: float = 0.003
+    pylon_mass: float = 0.18
+    socket_mass: float = 0.81
+    residual_fraction: float = 0.5  # residual shank: this share of the intact shank's length and mass
+
+    def __post_init__(self):
+        for name in ("dorsiflexion_stiffness", "plantarflexion_stiffness", "damping", "stop_deg", "stop_stiffness",
+                     "foot_mass", "foot_inertia", "pylon_mass", "socket_mass", "residual_fraction"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ConfigError(f"prosthesis {name.replace('_', ' ')} must be a finite number >= 0, got {v}")
+        if self.dorsiflexion_stiffness <= 0 or self.plantarflexion_stiffness <= 0:
+            raise ConfigError("prosthesis ankle stiffnesses must be positive, got "
+                              f"{self.dorsiflexion_stiffness} / {self.plantarflexion_stiffness} N m/rad")
+        if not 0 < self.stop_deg < 60:
+            raise ConfigError(f"prosthesis end stops must lie within 0..60 deg, got {self.stop_deg}")
+        if not 0.2 <= self.residual_fraction <= 0.8:
+            raise ConfigError(f"residual shank fraction must be within 0.2..0.8, got {self.residual_fraction}")
+        if min(self.foot_mass, self.foot_inertia, self.socket_mass) <= 0:
+            raise ConfigError("prosthesis foot mass, foot inertia and socket mass must be positive")
+
+
+SOCKET_SENSORS = ("socket_force", "socket_torque")
+"""Sensors at the socket (site ``socket_<side>``, frame of the shank): the force and the
+moment the residual limb exerts on the prosthesis, 3 components each."""
+
+
+def transtibial_amputation(side: str = "r", prosthesis: Prosthesis | None = None) -> SpecEdit:
+    """A transtibial amputation of one leg with a passive prosthesis (seed ch. 5).
+
+    GAS, SOL and DOR of that side are removed (15 muscles).  The talus body becomes the
+    rigid socket and pylon, welded to the residual shank, and carries the site
+    ``socket_<side>`` at the residual limb's end with a force and a torque sensor
+    (:data:`SOCKET_SENSORS`: the load the socket transmits, as MuJoCo's interaction force
+    of the welded prosthesis with the shank).  The prosthetic "ankle" is a new hinge
+    ``ankle_angle_<side>`` on the foot about the same axis, with the springs, damping and
+    end stops of ``prosthesis``; the MTP joint of that side is welded (10 DOF).  Apply it
+    after the muscle and limit edits of a gait variant.
+    """
+    if side not in ("r", "l"):
+        raise ConfigError(f"amputation side must be 'r' or 'l', got {side!r}")
+    pros = prosthesis or Prosthesis()
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        _amputate(spec, side, pros)
+
+    edit.__name__ = f"transtibial_amputation_{side}_k{pros.dorsiflexion_stiffness:g}_{pros.plantarflexion_stiffness:g}"
+    edit.removes = (tuple(f"{g}_{side}" for g in AMPUTATED_MUSCLES), (f"mtp_angle_{side}",))
+    return edit
+
+
+def _amputate(spec: mujoco.MjSpec, side: str, pros: Prosthesis) -> None:
+    from .limits import PREFIX, add_limit  # noqa: PLC0415
+
+    gone = {f"{g}_{side}" for g in AMPUTATED_MUSCLES}
+    mtp, ankle = f"mtp_angle_{side}", f"ankle_angle_{side}"
+    for act in list(spec.actuators):
+        if act.name in gone or act.name == PREFIX + mtp:
+            spec.delete(act)
+    for s in list(spec.sensors):
+        if s.name.split("_", 1)[-1] in gone:
+            spec.delete(s)
+    for t in list(spec.tendons):
+        if t.name in gone or t.name in (PREFIX + mtp, "spring_" + mtp):
+            spec.delete(t)
+    for site in list(spec.sites):
+        if site.name.rsplit("_p", 1)[0] in gone:
+            spec.delete(site)
+    tibia, talus, calcn, toes = (spec.body(f"{b}_{side}") for b in ("tibia", "talus", "calcn", "toes"))
+    if None in (tibia, talus, calcn, toes) or spec.joint(ankle) is None or spec.joint(mtp) is None:
+        raise ModelError(f"no shank, foot, ankle and MTP joint on side '{side}' to amputate")
+    length = float(np.linalg.norm(talus.pos))  # knee centre to ankle centre along the shank
+    residual = pros.residual_fraction * length
+    # residual shank: the upper part of the shank, scaled in mass and (m L^2) inertia
+    f = pros.residual_fraction
+    tibia.mass = f * tibia.mass
+    tibia.ipos = np.asarray(tibia.ipos) * f
+    tibia.inertia = np.asarray(tibia.inertia) * f ** 3
+    # socket (at the residual end) and pylon (halfway down to the ankle), in the talus frame
+    # whose origin is the ankle centre; the talus is welded: its joint moves to the foot
+    socket_z, pylon_z = length - residual, 0.5 * (length - residual)
+    m = pros.socket_mass + pros.pylon_mass
+    com = (pros.socket_mass * socket_z + pros.pylon_mass * pylon_z) / m
+    i_yy = (pros.socket_mass * (socket_z - com) ** 2 + pros.pylon_mass * (pylon_z - com) ** 2
+            + pros.pylon_mass * (length - residual) ** 2 / 12.0 + pros.socket_mass * (0.5 * residual) ** 2 / 12.0)
+    talus.mass, talus.ipos = m, [0.0, 0.0, com]
+    talus.inertia = [i_yy, i_yy, max(1e-4, 0.02 * i_yy)]
+    talus.add_site(name=f"socket_{side}", pos=[0.0, 0.0, socket_z], size=[0.02, 0, 0], group=1)
+    talus.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, socket_z], size=[0.015, 0, 0],
+                   contype=0, conaffinity=0, group=1, rgba=[0.55, 0.55, 0.6, 1.0], mass=0)
+    old = spec.joint(ankle)
+    rng, axis = list(old.range), list(old.axis)
+    spec.delete(old)
+    spec.delete(spec.joint(mtp))
+    calcn.add_joint(name=ankle, type=mujoco.mjtJoint.mjJNT_HINGE, pos=-np.asarray(calcn.pos, dtype=float),
+                    axis=axis, range=[max(rng[0], -2.0 * np.radians(pros.stop_deg)),
+                                      min(rng[1], 2.0 * np.radians(pros.stop_deg))],
+                    damping=pros.damping, armature=0.01)
+    _prosthetic_foot_mass(calcn, toes, pros)
+    # the ankle's springs (one element, stiffer in dorsiflexion) and its end stops
+    add_limit(spec, ankle, 0.0, 0.0, pros.plantarflexion_stiffness, 0.0, width=np.radians(0.25),
+              stiffness_hi=pros.dorsiflexion_stiffness, name=f"prosthesis_{side}")
+    stop = np.radians(pros.stop_deg)
+    for act in spec.actuators:
+        if act.name == PREFIX + ankle:
+            prm = np.array(act.gainprm, dtype=float)
+            prm[1], prm[2], prm[3], prm[4] = -stop, stop, pros.stop_stiffness, pros.stop_stiffness
+            act.gainprm = prm
+            break
+    else:
+        for t in spec.tendons:
+            if t.name == PREFIX + ankle:
+                t.springlength = [-stop, stop]
+                t.stiffness = pros.stop_stiffness
+                break
+        else:
+            add_limit(spec, ankle, -stop, stop, pros.stop_stiffness, 2.5)
+    for name, kind in zip(SOCKET_SENSORS, (mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE), strict=True):
+        spec.add_sensor(name=f"{name}_{side}", type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"socket_{side}")
+
+
+def _prosthetic_foot_mass(calcn, toes, pros: Prosthesis) -> None:
+    """Give the (now rigid) foot the prosthesis's mass and inertia about the ankle: 5 % of
+    the mass in the toe segment (a prosthetic keel's mass sits near its ankle adapter),
+    each part's own inertia scaled so that the whole foot's moment of inertia about the
+    ankle axis equals ``pros.foot_inertia``."""
+    ankle = -np.asarray(calcn.pos, dtype=float)  # ankle centre in the calcn frame
+    parts = [(calcn, np.zeros(3), 0.95), (toes, np.asarray(toes.pos, dtype=float), 0.05)]
+    point = 0.0
+    own = 0.0
+    for body, offset, share in parts:
+        body.mass = pros.foot_mass * share
+        r = offset + np.asarray(body.ipos, dtype=float) - ankle
+        point += body.mass * (r[0] ** 2 + r[2] ** 2)
+        own += float(np.asarray(body.inertia)[1])
+    if point >= pros.foot_inertia:
+        raise ConfigError(f"prosthetic foot inertia {pros.foot_inertia} kg m^2 is below its mass's "
+                          f"{point:.4f} about the ankle")
+    scale = (pros.foot_inertia - point) / own
+    for body, _, _ in parts:
+        body.inertia = np.asarray(body.inertia, dtype=float) * scale
+
+
 # Named variants a user can select on the command line.
 GAIT_VARIANTS = {
     "compliant": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits),
     "rigid": (refit_slack_lengths,),
     "table-s1": (),
+    "amputee": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits, transtibial_amputation("r")),
 }
 DEFAULT_GAIT_VARIANT = "compliant"
+SYMMETRIC_BASE = {"amputee": "compliant"}
+"""Asymmetric variants (full stride only) and the symmetric variant whose half-cycle gait
+starts them (mapped by name onto the asymmetric model)."""

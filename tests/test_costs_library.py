@@ -99,7 +99,7 @@ def test_term_gradients(term, traj):
     _check_gradient(term, traj)
 
 
-@pytest.mark.parametrize("name", sorted(COSTS, key=lambda k: int(k[1:])))
+@pytest.mark.parametrize("name", sorted((k for k in COSTS if k[1:].isdigit()), key=lambda k: int(k[1:])))
 def test_named_cost_gradients(name, traj):
     """Every named cost with its default weights, as the sum the NLP sees."""
     cost = make_cost(name)
@@ -223,7 +223,7 @@ def test_residual_models_have_the_exact_curvature(traj):
 
 # ---------------------------------------------------------------- named costs
 N_WEIGHTS = {"J1": 0, "J2": 0, "J3": 0, "J4": 1, "J5": 8, "J6": 8, "J7": 8, "J8": 2, "J9": 2, "J10": 2,
-             "J11": 4, "J12": 4, "J13": 12}
+             "J11": 4, "J12": 4, "J13": 12, "J_A1": 0, "J_A2": 0, "J_A3": 0, "J_A4": 4, "J_A5": 2}
 
 
 def test_every_seed_cost_is_registered():

@@ -1,5 +1,6 @@
-"""The named cost functions of the seed: J1-J13 (ch. 3), J11 (ch. 2, 4), tracking, the
-arm's (ch. 6); one registry, :data:`COSTS`, that the CLI and the studies read.
+"""The named cost functions of the seed: J1-J13 (ch. 3), J11 (ch. 2, 4), J_A1-J_A5
+(amputee, ch. 5), tracking, the arm's (ch. 6); one registry, :data:`COSTS`, that the
+CLI and the studies read.
 
 Defaults are the seed's optimised parameters (Table S-3, appendix B), found for the seed's
 OpenSim model; for mjgait they are starting values, not results.
@@ -14,6 +15,7 @@ from ..errors import ConfigError
 from .base import CostTerm, WeightedCost, check_weights
 from .effort import MUSCLE_WEIGHT_GROUPS, Effort, MuscleMeanEffort, Stress, group_weights
 from .metabolic import Metabolic
+from .socket import SocketLoad
 from .stability import BaseOfSupport, ComJerk, GrfRate
 
 SEED_J11_WEIGHTS = (93.72, 21.03, 5.13, 41.03)  # seed Problem 3 optimum, rounded (ch. 2)
@@ -147,6 +149,26 @@ def j13(weights: Sequence[float] = SEED_J13_WEIGHTS) -> WeightedCost:
                          *_stability_terms(w[:4])])
 
 
+# ---------------------------------------------------------------- amputee walking (ch. 5)
+SEED_JA4_WEIGHTS = (0.2069, 27.1044, 2.1267, 72.9974)  # Table S-5
+SEED_JA5_WEIGHTS = (47.9002, 52.9479)
+
+
+def ja4(weights: Sequence[float] = SEED_JA4_WEIGHTS) -> WeightedCost:
+    """Seed J_A4 (Eq. 5.5): J11's form (activation cubed, CoM and head vs extended base of
+    support, CoM jerk) with the amputee's weights (Table S-5)."""
+    return j11(check_weights("J_A4", weights, 4))
+
+
+def ja5(weights: Sequence[float] = SEED_JA5_WEIGHTS) -> WeightedCost:
+    """Seed J_A5 (Eq. 5.6): (10/T) sum_i integral a_i^3 + w1 1e-5 (1/T) integral F_pis^2
+    + w2 1e-2 (1/T) integral T_fle^2 (the prosthetic socket's pistoning force, N, and
+    flexion moment, N m; right side)."""
+    w1, w2 = check_weights("J_A5", weights, 2)
+    return WeightedCost([(1.0, Effort(exponent=3.0, scale=10.0)),
+                         (w1, SocketLoad("pistoning", scale=1e-5)), (w2, SocketLoad("flexion", scale=1e-2))])
+
+
 @dataclass(frozen=True)
 class CostSpec:
     """A named cost function: its factory of parameters, their names, the seed's values
@@ -189,6 +211,12 @@ COSTS: dict[str, CostSpec] = {s.name: s for s in (
     CostSpec("J12", j12, _STABILITY, SEED_J12_WEIGHTS, _box(4, 0.1, _BOX)),
     CostSpec("J13", j13, _STABILITY + _MUSCLES, SEED_J13_WEIGHTS,
              ((0.1,) * 4 + (5.0,) * 8, (_BOX,) * 4 + (50.0,) * 8)),
+    # amputee walking (ch. 5): J_A1-J_A3 are J1-J3 on the amputee model
+    CostSpec("J_A1", j1),
+    CostSpec("J_A2", j2),
+    CostSpec("J_A3", j3),
+    CostSpec("J_A4", ja4, _STABILITY, SEED_JA4_WEIGHTS, _box(4, 0.1, _BOX)),
+    CostSpec("J_A5", ja5, ("w1_socket_pistoning", "w2_socket_flexion"), SEED_JA5_WEIGHTS, _box(2, 0.1, _BOX)),
 )}
 """Every named cost function, by name (the CLI's choices)."""
 
