@@ -51,7 +51,8 @@ def _walking_job(args: argparse.Namespace):
     from .studies.walking import WalkingJob
 
     return WalkingJob(out=Path(args.out), speed=args.speed, n_intervals=args.intervals, substeps=args.substeps,
-                      variant=args.variant, guess=args.guess, reference=args.reference, nthread=args.threads,
+                      variant=args.variant, stride=args.stride, guess=args.guess, reference=args.reference,
+                      nthread=args.threads,
                       max_iter=args.max_iter, print_every=0 if args.quiet else args.print_every,
                       force=args.force)
 
@@ -225,7 +226,11 @@ def _add_walking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reference", type=Path, default=None,
                    help="gait-cycle CSV to compare with (E, e in SD units; also plotted)")
     p.add_argument("--variant", default=DEFAULT_GAIT_VARIANT, metavar="{" + ",".join(GAIT_VARIANTS) + "}",
-                   help=f"model variant (default {DEFAULT_GAIT_VARIANT}; 'table-s1' = Table S-1 slack lengths)")
+                   help=f"model variant (default {DEFAULT_GAIT_VARIANT}; 'table-s1' = Table S-1 slack lengths; "
+                        "'amputee' = right transtibial amputation with a passive prosthesis, needs --stride full)")
+    p.add_argument("--stride", default="half", metavar="{half,full}",
+                   help="'half': half a gait cycle with left/right symmetry (default); 'full': the whole stride, "
+                        "no symmetry (asymmetric variants)")
     p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
     p.add_argument("--max-iter", type=int, default=2000, help="IPOPT iteration limit")
     p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
@@ -391,6 +396,11 @@ def _study(args: argparse.Namespace) -> int:
             raise ConfigError("the survey needs --reference (a gait-cycle CSV of means and SDs)")
         data = mod.run(args.out, args.reference, costs=cases or mod.CASES, n_intervals=intervals or 25,
                        nthread=args.threads, force=args.force)
+    elif args.name == "amputee":
+        from .studies import amputee as mod
+
+        data = mod.run(args.out, cases=cases or mod.CASES, reference=args.reference,
+                       n_intervals=intervals or mod.N_INTERVALS, nthread=args.threads, force=args.force)
     elif args.name == "exoskeleton":
         from .studies import exo as mod
 
@@ -412,19 +422,63 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _add_study_parser(sub) -> None:
-    p = sub.add_parser("study", help="a chapter's study: survey (ch. 3), exoskeleton (ch. 4), elbow (ch. 6)")
-    p.add_argument("name", choices=("survey", "exoskeleton", "elbow"))
+    p = sub.add_parser("study", help="a chapter's study: survey (ch. 3), exoskeleton (ch. 4), amputee (ch. 5), "
+                                     "elbow (ch. 6)")
+    p.add_argument("name", choices=("survey", "exoskeleton", "amputee", "elbow"))
     p.add_argument("--out", required=True, type=Path, help="output folder (one sub-folder per case)")
-    p.add_argument("--reference", type=Path, default=None, help="survey: gait-cycle CSV for E")
+    p.add_argument("--reference", type=Path, default=None,
+                   help="survey: gait-cycle CSV for E; amputee: able-bodied data for the intact leg's E")
     p.add_argument("--cases", default=None,
-                   help="comma-separated subset (survey: JT,J1..J13; exoskeleton: uni-1,uni-2,bi-1,bi-2)")
+                   help="comma-separated subset (survey: JT,J1..J13; exoskeleton: uni-1,uni-2,bi-1,bi-2; "
+                        "amputee: J_A1..J_A5)")
     p.add_argument("--intervals", type=int, default=None,
-                   help="shooting intervals (default: survey 25 per half cycle, exoskeleton 50 per stride, elbow 50)")
+                   help="shooting intervals (default: survey 25 per half cycle, exoskeleton 50 per stride, "
+                        "amputee 30 per stride, elbow 50)")
     p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
     p.add_argument("--force", action="store_true", help="replace a study result already in --out")
     p.add_argument("--docs", type=Path, default=None,
                    help="Markdown file (e.g. docs/results.md) whose section for this study is replaced by the table")
     p.set_defaults(func=_study)
+
+
+# ---------------------------------------------------------------- device design
+def _design(args: argparse.Namespace) -> int:
+    """``mjgait design DEVICE``: bilevel search of device parameters."""
+    from .studies import design as mod
+
+    data = mod.design(args.device, args.out, objective=args.objective, n_intervals=args.intervals,
+                      lower=args.lower, upper=args.upper, popsize=args.popsize, maxiter=args.generations,
+                      seed=args.seed, sweep_points=args.sweep, executor=args.scheduler, nthread=args.threads,
+                      resume=args.resume, force=args.force)
+    print(mod.report(data), end="")
+    print(f"wrote {args.out}/design.json, design.png, search/ (checkpoint, evaluations.csv, progress.log)")
+    return 0 if data["success"] else 1
+
+
+def _add_design_parser(sub) -> None:
+    p = sub.add_parser("design", help="device design by bilevel optimisation: prosthesis stiffnesses (J_A4) or "
+                                      "the exoskeleton's torque limit (J11), the gait predicted for each design")
+    p.add_argument("device", choices=("prosthesis", "exo"))
+    p.add_argument("--objective", default="metabolic",
+                   help="what the design minimises: 'metabolic' (net metabolic rate) or, for the prosthesis, "
+                        "'socket' (RMS socket pistoning force)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--lower", type=_floats, default=None,
+                   help="lower bounds (prosthesis: dorsi,plantar N m/rad, default 100,100; exo: N m/kg, default 0.25)")
+    p.add_argument("--upper", type=_floats, default=None,
+                   help="upper bounds (prosthesis default 1500,1500; exo default 2.5)")
+    p.add_argument("--intervals", type=int, default=None,
+                   help="shooting intervals per stride (default: prosthesis 30, exo 50)")
+    p.add_argument("--popsize", type=int, default=6, help="CMA-ES population (default 6)")
+    p.add_argument("--generations", type=int, default=15, help="generations at most (default 15)")
+    p.add_argument("--seed", type=int, default=1, help="CMA-ES seed (default 1)")
+    p.add_argument("--sweep", type=int, default=5, help="points of each parameter's sweep through the optimum (0: none)")
+    p.add_argument("--scheduler", default="serial", metavar="ADDRESS",
+                   help="where lower levels run: 'serial' (default), 'local', 'local:N' or a Dask tcp://host:port")
+    p.add_argument("--threads", type=int, default=None, help="rollout threads per lower level (default: all cores)")
+    p.add_argument("--resume", action="store_true", help="continue the search checkpointed in --out")
+    p.add_argument("--force", action="store_true", help="discard a search in --out and start over")
+    p.set_defaults(func=_design)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -471,6 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_arm_parser(sub)
     _add_study_parser(sub)
+    _add_design_parser(sub)
     p = sub.add_parser("render", help="a solution folder as a video (MuJoCo's offscreen renderer; .mp4 or .gif)")
     p.add_argument("folder", type=Path, help="folder written by predict, track or arm (solution.npz)")
     p.add_argument("--out", required=True, type=Path, help="video file, .mp4 or .gif")

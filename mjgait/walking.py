@@ -263,15 +263,15 @@ TRACKED_ANGLES = ("hip_flexion", "knee_angle", "ankle_angle")
 
 
 def tracking_targets(cycle: GaitCycle, model: Model, n_samples: int, policy: SdPolicy | str = GROUP_SD,
-                     grf: bool = True) -> tuple[dict, dict]:
-    """Track targets and weights for a half cycle of ``n_samples`` samples from right
-    heel strike: right side over 0..50 % of the cycle, left side over 50..100 % (the
-    cycle's left variables, or the right ones shifted by half a cycle).  Weights follow
-    Eq. 2.9: 1/3 per joint angle, 1/2 per GRF component."""
+                     grf: bool = True, full_stride: bool = False) -> tuple[dict, dict]:
+    """Track targets and weights for a half cycle (or ``full_stride``) of ``n_samples``
+    samples from right heel strike: each side's variables over 0..50 % (0..100 %) of the
+    cycle (the cycle's left variables, or the right ones shifted by half a cycle).
+    Weights follow Eq. 2.9: 1/3 per joint angle, 1/2 per GRF component."""
     pol = sd_policy(policy)
     if not all(f"{v}_l" in cycle.mean for v in TRACKED_ANGLES):
         cycle = cycle.with_left_from_right()
-    pct = 50.0 * np.arange(n_samples) / n_samples
+    pct = (100.0 if full_stride else 50.0) * np.arange(n_samples) / n_samples
     targets, weights = {}, {}
     for side in ("r", "l"):
         for v in TRACKED_ANGLES + (("grf_vertical", "grf_foreaft") if grf else ()):
@@ -302,31 +302,59 @@ def stride_cycle(sol, model: Model, *, threshold_n: float = STANCE_THRESHOLD_N, 
     return Stride.of(sol, model, threshold_n=threshold_n).cycle(model, muscles=muscles)
 
 
-def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = STANCE_THRESHOLD_N) -> dict:
-    """Numbers that tell whether a simulated stride looks like walking."""
+def gait_measures(cycle: GaitCycle, stride_time: float, *, threshold_n: float = STANCE_THRESHOLD_N,
+                  both_sides: bool = False, speed: float | None = None) -> dict:
+    """Numbers that tell whether a simulated stride looks like walking: the right leg's
+    (unsuffixed keys, from its heel strike at 0 %) and, with ``both_sides``, the left leg's
+    from its own heel strike (keys ending ``_l``), the step times from each side's
+    opposite heel strike and, given ``speed``, the step lengths (speed x step time)."""
     out: dict[str, float] = {"stride_time_s": stride_time, "stride_frequency_hz": 1.0 / stride_time}
+    onset = {}
     for side in ("r", "l"):
         fz = np.asarray(cycle.mean[f"grf_vertical_{side}"])
         stance = stance_mask(fz, threshold_n)
         out[f"stance_pct_{side}"] = 100.0 * float(stance.mean())
         swing = ~stance
         out[f"swing_grf_max_n_{side}"] = float(fz[swing].max()) if swing.any() else float("nan")
+        starts = np.flatnonzero(stance & ~np.roll(stance, 1))
+        onset[side] = int(starts[0]) if starts.size else 0
+    out.update(_leg_measures(cycle, "r", 0, threshold_n))
+    if both_sides:
+        out.update({f"{k}_l": v for k, v in _leg_measures(cycle, "l", onset["l"], threshold_n).items()})
+        n = len(cycle.pct)
+        step_l = ((onset["l"] - onset["r"]) % n) / n * stride_time  # right heel strike -> left heel strike
+        out["step_time_s_l"], out["step_time_s_r"] = step_l, stride_time - step_l
+        if speed is not None:
+            out["step_length_m_l"], out["step_length_m_r"] = speed * step_l, speed * (stride_time - step_l)
+    return out
+
+
+def _leg_measures(cycle: GaitCycle, side: str, start: int, threshold_n: float) -> dict:
+    """One leg's landmarks over its stride, the cycle rolled to start at sample ``start``
+    (that leg's heel strike)."""
+    out: dict = {}
+
+    def series(name):
+        return np.roll(np.asarray(cycle.mean[f"{name}_{side}"], dtype=float), -start)
+
     bw = cycle.body_weight_n or 1.0
-    fz = np.asarray(cycle.mean["grf_vertical_r"])
+    fz = series("grf_vertical")
     out["peak_vertical_grf_bw"] = float(fz.max() / bw)
-    fx = np.asarray(cycle.mean["grf_foreaft_r"])
+    fx = series("grf_foreaft")
     out["peak_braking_grf_bw"] = float(-fx.min() / bw)
     out["peak_propulsive_grf_bw"] = float(fx.max() / bw)
-    knee = np.degrees(np.asarray(cycle.mean["knee_angle_r"]))
+    knee = np.degrees(series("knee_angle"))
     st = stance_mask(fz, threshold_n)
     out["stance_knee_flexion_deg"] = float(-knee[st].min()) if st.any() else float("nan")
     out["swing_knee_flexion_deg"] = float(-knee[~st].min()) if (~st).any() else float("nan")
-    ankle = np.degrees(np.asarray(cycle.mean["ankle_angle_r"]))
+    ankle = np.degrees(series("ankle_angle"))
     out["peak_plantarflexion_deg"] = float(-ankle.min())
-    hip = np.degrees(np.asarray(cycle.mean["hip_flexion_r"]))
+    out["ankle_range_deg"] = float(ankle.max() - ankle.min())
+    out["knee_range_deg"] = float(knee.max() - knee.min())
+    hip = np.degrees(series("hip_flexion"))
     out["hip_range_deg"] = float(hip.max() - hip.min())
     out["peak_hip_extension_deg"] = float(-hip.min())
-    # landmarks of the right leg's stride from its heel strike (0 %), as a clinician reads them
+    # landmarks of the leg's stride from its heel strike (0 %), as a clinician reads them
     pct = np.asarray(cycle.pct)
     out["heel_strike_knee_flexion_deg"] = float(-knee[0])
     out["loading_knee_flexion_deg"] = float(-knee[pct <= LOADING_RESPONSE_PCT].min())
@@ -431,11 +459,11 @@ def map_states(X: np.ndarray, source: Model | Sequence[str], target: Model) -> n
 
 
 def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
-    """A full-stride guess from a half-cycle solution: its nodes and controls followed by
-    their mirror image (pelvis advanced), mapped by name onto ``target``'s states and
-    actuators (e.g. a model with devices; new actuators start at control 0)."""
+    """A full-stride guess from a half-cycle solution (or Guess): its nodes and controls
+    followed by their mirror image (pelvis advanced), mapped by name onto ``target``'s
+    states and actuators (e.g. a model with devices; new actuators start at control 0)."""
     target = target or source
-    if is_full_stride(sol):
+    if getattr(sol, "mirror_columns", None) is not None and is_full_stride(sol):
         X, U, T = sol.X, sol.U, sol.T
     else:
         mir = source.mirror
@@ -453,3 +481,17 @@ def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
         else:
             Ut[:, i] = np.clip(0.0, *target.mj.actuator_ctrlrange[i])
     return Guess(X=Xt, U=Ut, T=float(T))
+
+
+def socket_loads(stride: Stride, side: str = "r", body_weight_n: float | None = None) -> dict:
+    """Peak and RMS socket loads of a prosthesis over the stride (mjgait.costs.socket):
+    pistoning force along the shank (N, compression positive) and sagittal moment (N m)."""
+    from .costs.socket import socket_column  # noqa: PLC0415
+
+    f = -np.asarray(stride.col(socket_column("pistoning", side)))
+    m = np.asarray(stride.col(socket_column("flexion", side)))
+    out = {f"socket_peak_pistoning_n_{side}": float(f.max()), f"socket_rms_pistoning_n_{side}": float(np.sqrt(np.mean(f ** 2))),
+           f"socket_peak_moment_nm_{side}": float(np.abs(m).max()), f"socket_rms_moment_nm_{side}": float(np.sqrt(np.mean(m ** 2)))}
+    if body_weight_n:
+        out[f"socket_peak_pistoning_bw_{side}"] = float(f.max() / body_weight_n)
+    return out

@@ -24,15 +24,17 @@ from ..ocp import Guess, Solution, solve
 from ..ocp.solver import COARSE_OPTIONS
 from ..reference import GaitCycle, read_gait_csv, write_gait_csv
 from ..stride import Stride
-from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS
+from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS, SYMMETRIC_BASE
 from ..walking import (
     DEFAULT_SPEED,
     cycle_guess,
     default_guess,
+    full_stride_guess,
     gait_measures,
     half_cycle_time,
     map_states,
     metabolic_cost,
+    socket_loads,
     tracking_targets,
     walking_problem,
 )
@@ -53,6 +55,7 @@ class WalkingJob:
     n_intervals: int = 25
     substeps: int | None = None
     variant: str = DEFAULT_GAIT_VARIANT
+    stride: str = "half"  # "half": half a cycle with left/right symmetry; "full": the whole stride
     guess: Path | None = None
     reference: Path | None = None
     nthread: int | None = None
@@ -68,10 +71,13 @@ class WalkingJob:
 
         self.out = Path(self.out)
         config.choice("--variant", self.variant, tuple(GAIT_VARIANTS))
+        config.choice("--stride", self.stride, STRIDES)
+        if self.variant in SYMMETRIC_BASE and self.stride != "full":
+            raise ConfigError(f"variant '{self.variant}' is not left/right symmetric: walk it with --stride full")
         self.speed = config.number("--speed", self.speed, minimum=0.2, maximum=3.0, hint="walking speeds are m/s")
         self.substeps = config.optional_integer("--substeps", self.substeps, minimum=1, maximum=1000)
         self.n_intervals = config.integer("--intervals", self.n_intervals, minimum=4)
-        steps = self.n_intervals * (self.substeps or substeps_for(self.n_intervals))
+        steps = self.n_intervals * (self.substeps or substeps_for(self.n_intervals, self.full_stride))
         limit = config.max_intervals(steps)
         if self.n_intervals > limit:
             raise ConfigError(f"--intervals {self.n_intervals} would need more than half of this machine's memory "
@@ -94,8 +100,22 @@ class WalkingJob:
             config.reference_file("--reference", self.reference)
         return ResultFolder(self.out, force=self.force, what="a walking result")
 
+    @property
+    def full_stride(self) -> bool:
+        return self.stride == "full"
+
     def model(self) -> Model:
         return load_gait(edits=GAIT_VARIANTS[self.variant])
+
+    def problem(self, model: Model, cost, n_intervals: int | None = None, *, name: str, **kw):
+        """The walking problem of this job (its speed, stride and substeps) with ``cost``."""
+        n = n_intervals or self.n_intervals
+        return walking_problem(model, cost, speed=self.speed, n_intervals=n,
+                               substeps=self.substeps if n == self.n_intervals else None,
+                               symmetric=not self.full_stride, name=name, **kw)
+
+
+STRIDES = ("half", "full")
 
 
 def _solution_path(path: Path) -> Path:
@@ -103,11 +123,27 @@ def _solution_path(path: Path) -> Path:
     return path / "solution.npz" if path.is_dir() else path.with_suffix(".npz")
 
 
-def load_guess(path: Path, model: Model, n_intervals: int) -> Guess:
+def load_guess(path: Path, model: Model, n_intervals: int, full_stride: bool = False) -> Guess:
     """A solution file as a start on ``n_intervals``; a solution of the same model with
-    its multipliers, one of the other tendon variant (same joints and actuators) mapped
-    by state label (fibre lengths from static equilibrium, no multipliers)."""
+    its multipliers, one of another variant (its joints and actuators a superset of the
+    model's) mapped by state label (fibre lengths from static equilibrium, no
+    multipliers).  For a full stride (``full_stride``) a half-cycle solution is continued
+    by its mirror image first; a full stride cannot start a half cycle."""
     sol = Solution.load(_solution_path(path))
+    from ..stride import is_full_stride  # noqa: PLC0415
+
+    if is_full_stride(sol) and not full_stride:
+        raise ConfigError(f"guess {path} is a full stride: start a half cycle from a half cycle (or use --stride full)")
+    if full_stride and not is_full_stride(sol):
+        variant = sol.meta.get("model_variant", DEFAULT_GAIT_VARIANT)
+        if variant not in GAIT_VARIANTS or variant in SYMMETRIC_BASE:
+            raise ConfigError(f"guess {path}: a half cycle of unknown variant '{variant}' cannot be mirrored")
+        source = load_gait(edits=GAIT_VARIANTS[variant])
+        if source.nx != sol.X.shape[1]:
+            raise ConfigError(f"guess {path} does not match its variant '{variant}' (nx {sol.X.shape[1]})")
+        full = full_stride_guess(sol, source, model).resampled(n_intervals)
+        full.check(model, n_intervals)
+        return full
     labels = tuple(sol.columns[:sol.X.shape[1]])
     same = sol.X.shape[1] == model.nx and labels == model.state_labels and sol.U.shape[1] == model.nu
     known = {lab for lab in model.state_labels if not lab.startswith("l:")}
@@ -184,14 +220,21 @@ def _write_outputs(out: Path, job: WalkingJob, sol: Solution, model: Model, extr
     summary = sol.summary()
     summary.update({
         "speed_m_s": job.speed, "stride_frequency_hz": 1.0 / stride.duration,
-        "model_variant": job.variant, "model_edits": list(model.edits),
+        "model_variant": job.variant, "model_edits": list(model.edits), "stride": job.stride,
     })
     summary.update(extra)
-    summary["gait"] = gait_measures(cycle, stride.duration)
+    summary["gait"] = gait_measures(cycle, stride.duration, both_sides=job.full_stride, speed=job.speed)
+    if "socket_force_r" in model.sensor_slices:
+        summary["gait"].update(socket_loads(stride, body_weight_n=model.weight))
     summary["gait"].update(metabolic_cost(sol, model))
     if reference is not None:
         summary.update(quality(cycle, reference))
         summary["reference"] = str(job.reference)
+        if job.full_stride:  # each leg on its own: an asymmetric gait's intact leg (amputee: left)
+            both = reference if "knee_angle_l" in reference.mean else reference.with_left_from_right()
+            for side in ("r", "l"):
+                q = metrics.gait_quality(cycle, both, metrics.GROUP_SD, side=side)
+                summary[f"E_kinematics_sd_{side}"], summary[f"E_grf_sd_{side}"] = q["E_kinematics_sd"], q["E_grf_sd"]
     sol.meta.update({"speed_m_s": job.speed, "model_variant": job.variant, "actuators": list(model.actuator_names)})
     sol.save(out / "solution.npz")
     acts = {k: v for k, v in cycle.mean.items() if k.startswith(("act_", "fibre_"))}
@@ -257,6 +300,38 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
     return guess.resampled(job.n_intervals)
 
 
+def _full_stride_cold_guess(job: WalkingJob, model: Model, cost_name: str, cost, extra: dict, stream) -> Guess:
+    """The built-in start of a full stride: the symmetric half cycle (of the variant's
+    symmetric base for an asymmetric variant, with J11 and that base's default weights,
+    since its cost may need what the base lacks), solved cold on half the intervals, then
+    continued by its mirror image and mapped by name onto ``model``."""
+    from ..weights import resolve_weights  # noqa: PLC0415
+
+    base_variant = SYMMETRIC_BASE.get(job.variant, job.variant)
+    n_half = max(8, (job.n_intervals + 1) // 2)
+    half_job = WalkingJob(out=job.out, speed=job.speed, n_intervals=n_half, variant=base_variant, nthread=job.nthread,
+                          max_iter=job.max_iter, print_every=job.print_every, options=job.options)
+    base = half_job.model()
+    if base_variant == job.variant:
+        half_cost, label = cost, cost_name.upper()
+    else:
+        values, _ = resolve_weights("J11", base_variant, None)
+        half_cost, label = make_cost("J11", values or None), f"J11 on the {base_variant} model"
+    print(f"start of the full stride: a symmetric half cycle ({label}, {n_half} intervals)", file=stream, flush=True)
+    half_extra: dict = {}
+    guess = _cold_guess(half_job, base, half_cost, half_extra, stream)
+    prob = half_job.problem(base, half_cost, name=f"half cycle start ({label})")
+    half = solve(prob, guess, warm=True, nthread=job.nthread, print_every=job.print_every,
+                 options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
+                 meta={"stage": "half-cycle start"})
+    extra["guess"] = (f"built-in: {half_extra['guess']}; half cycle {label} on {n_half} intervals "
+                      f"({'converged' if half.success else 'NOT converged'}), mirrored into a full stride")
+    extra["half_cycle_start"] = {"variant": base_variant, "cost": label, "n_intervals": n_half,
+                                 "success": half.success, "iterations": half.iterations, "wall_s": half.wall_s}
+    print(f"full stride ({job.n_intervals} intervals)", file=stream, flush=True)
+    return full_stride_guess(half, base, model).resampled(job.n_intervals)
+
+
 def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=None) -> tuple[Solution, dict]:
     """Predictive walking: min cost at the prescribed speed, free stride frequency.
 
@@ -269,18 +344,24 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
     values, source = resolve_weights(cost_name, job.variant, weights)  # bad names, counts, files fail here
     cost = make_cost(cost_name, values or None)
     model = job.model()
+    from ..dynamics import SignalLayout  # noqa: PLC0415
+
+    cost.bind(model, SignalLayout(model))  # a term the model cannot evaluate fails here, before any solve
     reference = read_reference(job.reference, model)
     t0 = time.perf_counter()
     extra: dict = {"cost_name": cost_name.upper(), "weights": list(values), "weights_source": source}
+    warm = True
     if job.guess is not None:
-        guess = load_guess(job.guess, model, job.n_intervals)
+        guess = load_guess(job.guess, model, job.n_intervals, job.full_stride)
         extra["guess"] = str(job.guess)
+        warm = bool(guess.multipliers) or not job.full_stride  # a mirrored half cycle starts cold
+    elif job.full_stride:
+        guess, warm = _full_stride_cold_guess(job, model, cost_name, cost, extra, stream), False
     else:
         guess = _cold_guess(job, model, cost, extra, stream)
-    prob = walking_problem(model, cost, speed=job.speed, n_intervals=job.n_intervals, substeps=job.substeps,
-                           name=f"predictive {cost_name.upper()}")
+    prob = job.problem(model, cost, name=f"predictive {cost_name.upper()}")
     opts = {"max_iter": job.max_iter, **job.options}
-    sol = solve(prob, guess, warm=True, nthread=job.nthread, print_every=job.print_every, options=opts,
+    sol = solve(prob, guess, warm=warm, nthread=job.nthread, print_every=job.print_every, options=opts,
                 callback=job.callback, stream=stream, meta={"problem": prob.name})
     extra["wall_total_s"] = time.perf_counter() - t0
     return sol, write_outputs(job, sol, model, extra, reference, folder)
@@ -305,17 +386,23 @@ def track(job: WalkingJob, *, weight: float = DEFAULT_TRACKING_WEIGHT, track_grf
     reference = read_reference(job.reference, model)
     from ..walking import substeps_for  # noqa: PLC0415
 
-    S = job.substeps or substeps_for(job.n_intervals)
-    targets, w = tracking_targets(reference, model, job.n_intervals * S, metrics.GROUP_SD, grf=track_grf)
+    S = job.substeps or substeps_for(job.n_intervals, job.full_stride)
+    targets, w = tracking_targets(reference, model, job.n_intervals * S, metrics.GROUP_SD, grf=track_grf,
+                                  full_stride=job.full_stride)
     cost = WeightedCost([(1.0, Effort(exponent=3.0, scale=1.0)), (weight, Track(targets, weights=w))])
     t0 = time.perf_counter()
     if job.guess is not None:
-        guess, warm = load_guess(job.guess, model, job.n_intervals), True
+        guess, warm = load_guess(job.guess, model, job.n_intervals, job.full_stride), True
     else:
-        guess = cycle_guess(model, reference, job.n_intervals, speed=job.speed, T=half_cycle_time(job.speed))
+        if job.variant in SYMMETRIC_BASE:
+            raise ConfigError(f"tracking the '{job.variant}' variant needs --guess (a solution to start from)")
+        guess = cycle_guess(model, reference, job.n_intervals // (2 if job.full_stride else 1), speed=job.speed,
+                            T=half_cycle_time(job.speed))
+        if job.full_stride:
+            guess = full_stride_guess(guess, model).resampled(job.n_intervals)
         warm = False
     prob = walking_problem(model, cost, speed=job.speed, n_intervals=job.n_intervals, substeps=S,
-                           name="tracking")
+                           symmetric=not job.full_stride, name="tracking")
     sol = solve(prob, guess, warm=warm, nthread=job.nthread, print_every=job.print_every,
                 options={"max_iter": job.max_iter, **job.options}, callback=job.callback, stream=stream,
                 meta={"problem": prob.name})

@@ -1,0 +1,254 @@
+"""Chapter 5: walking of a unilateral transtibial amputee with a passive prosthesis.
+
+The right leg is amputated below the knee (mjgait.variants.transtibial_amputation: 15
+muscles, 10 DOF, rigid socket, spring-damper "ankle" with end stops); full stride, no
+symmetry, 1.25 m/s, 30 intervals (the seed's 31 nodes).  Every amputee cost J_A1-J_A5
+(Table S-5 weights) is solved from the built-in start: an able-bodied symmetric half
+cycle (J11) mirrored into a full stride and mapped onto the amputee.  The able-bodied
+model walks the same full-stride J_A4 problem for the metabolic comparison, and the
+prosthesis's dorsiflexion stiffness is swept (J_A4, warm-started along the sweep).
+
+No amputee gait data is available here: the table reports the asymmetry measures a
+clinician reads (stance and step per side, peak vertical GRF per side, prosthetic ankle
+excursion, intact-side knee and hip ranges, socket loads), and E against the
+able-bodied data for the intact (left) leg only, where a reference is given.
+
+    mjgait study amputee --out results/amputee [--reference DATA.csv] [--cases J_A2,J_A4]
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import config
+from ..errors import ConfigError
+from ..io import ResultFolder, atomic_write_text, write_json
+from ..model import load_gait
+from ..ocp import Solution, solve
+from ..stride import Stride
+from ..variants import GAIT_VARIANTS, Prosthesis, transtibial_amputation
+from ..walking import full_stride_guess
+from .walking import WalkingJob, predict, read_reference, write_outputs
+
+SPEED = 1.25  # m/s (seed ch. 5)
+N_INTERVALS = 30  # full stride, the seed's 31 nodes
+CASES = ("J_A1", "J_A2", "J_A3", "J_A4", "J_A5")
+SWEEP_STIFFNESS = (300.0, 500.0, 700.0, 900.0)  # N m/rad, dorsiflexion
+SEED_TABLE_S4 = {"JT": (0.99, 0.658, 3.52, 0.77), "J_A1": (3.19, 1.75, 2.16, 0.91),
+                 "J_A2": (2.97, 1.58, 2.64, 0.89), "J_A3": (3.12, 1.46, 2.96, 0.91),
+                 "J_A4": (1.86, 1.27, 3.31, 0.82), "J_A5": (2.83, 1.44, 2.73, 0.85)}
+"""Seed Table S-4: E kinematics, E GRF (SD units, against the amputees' data), CoT
+(J/m/kg), stride frequency (Hz)."""
+BASE_VARIANT = "compliant"
+
+
+def amputee_model(dorsiflexion_stiffness: float | None = None):
+    """The amputee variant, optionally with another prosthesis dorsiflexion stiffness."""
+    if dorsiflexion_stiffness is None:
+        return load_gait(edits=GAIT_VARIANTS["amputee"])
+    edits = tuple(e for e in GAIT_VARIANTS["amputee"] if not e.__name__.startswith("transtibial"))
+    pros = Prosthesis(dorsiflexion_stiffness=float(dorsiflexion_stiffness))
+    return load_gait(edits=(*edits, transtibial_amputation("r", pros)))
+
+
+def run(out: Path, *, cases=CASES, reference: Path | None = None, n_intervals: int = N_INTERVALS,
+        speed: float = SPEED, sweep=SWEEP_STIFFNESS, max_iter: int = 2000, nthread: int | None = None,
+        force: bool = False, stream=None) -> dict:
+    """Every case of ``cases`` into ``out/<case>``, the able-bodied comparison, the
+    stiffness sweep; writes amputee.json / .md; returns the data."""
+    stream = stream or sys.stdout
+    names = [str(c).strip().upper() for c in cases if str(c).strip()]
+    unknown = [n for n in names if n not in CASES]
+    if unknown or not names:
+        raise ConfigError(f"--cases: unknown {', '.join(unknown) or '(none given)'}; known: {', '.join(CASES)}")
+    config.integer("--intervals", n_intervals, minimum=8, maximum=config.max_intervals(n_intervals * 20))
+    config.threads("--threads", nthread)
+    sweep = tuple(config.number("sweep stiffness", k, positive=True) for k in sweep)
+    if reference is not None:
+        config.reference_file("--reference", reference)
+    folder = ResultFolder(out, force=force, what="an amputee study")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def job(name, variant="amputee"):
+        return WalkingJob(out=out / name, speed=speed, n_intervals=n_intervals, variant=variant, stride="full",
+                          guess=half_dir, reference=reference, nthread=nthread, max_iter=max_iter, print_every=0,
+                          force=True)
+
+    half_dir = out / "half_cycle"
+    if not (half_dir / "solution.npz").exists():
+        print(f"able-bodied half cycle, J11 ({(n_intervals + 1) // 2} intervals, built-in guess)", file=stream, flush=True)
+        predict(WalkingJob(out=half_dir, speed=speed, n_intervals=max(8, (n_intervals + 1) // 2), variant=BASE_VARIANT,
+                           nthread=nthread, max_iter=max_iter, print_every=0, force=True), "J11")
+    rows = {}
+    print("able-bodied full stride, J_A4", file=stream, flush=True)
+    _, summ = predict(job("able_bodied", BASE_VARIANT), "J_A4")
+    rows["able_bodied"] = _row(summ, reference)
+    for name in names:
+        print(f"amputee, {name}", file=stream, flush=True)
+        _, summ = predict(job(name), name)
+        rows[name] = _row(summ, reference)
+        rows[name]["seed"] = SEED_TABLE_S4.get(name)
+        print("   ", _short(rows[name]), file=stream, flush=True)
+    base_rate = rows["able_bodied"]["metabolic_rate_w"]
+    for r in rows.values():
+        r["metabolic_increase_pct"] = 100.0 * (r["metabolic_rate_w"] / base_rate - 1.0)
+    data = {"speed_m_s": speed, "n_intervals": n_intervals, "reference": None if reference is None else str(reference),
+            "prosthesis": Prosthesis().__dict__, "rows": rows,
+            "sweep": _sweep(out, sweep, speed, n_intervals, max_iter, nthread, reference, stream) if sweep else {}}
+    data["success"] = all(r["success"] for r in rows.values()) and all(r["success"] for r in data["sweep"].values())
+    _figure(out, [n for n in ("able_bodied", *names)], data)
+    with folder.staging() as staged:
+        write_json(staged / "amputee.json", data)
+        atomic_write_text(staged / "amputee.md", report(data))
+        write_json(staged / "summary.json", {"study": "amputee", "success": data["success"]})
+    return data
+
+
+def _sweep(out: Path, stiffness, speed, n_intervals, max_iter, nthread, reference, stream) -> dict:
+    """J_A4 at each dorsiflexion stiffness, each solve started from the previous one
+    (the first from the default prosthesis's J_A4 solution)."""
+    from ..costs import make_cost  # noqa: PLC0415
+    from ..weights import resolve_weights  # noqa: PLC0415
+
+    values, _ = resolve_weights("J_A4", "amputee", None)
+    cost = make_cost("J_A4", values or None)
+    start = Solution.load(out / "J_A4" / "solution.npz") if (out / "J_A4" / "solution.npz").exists() else None
+    rows = {}
+    for k in sorted(stiffness):
+        model = amputee_model(k)
+        name = f"sweep_k{k:g}"
+        job = WalkingJob(out=out / name, speed=speed, n_intervals=n_intervals, variant="amputee", stride="full",
+                         reference=reference, nthread=nthread, max_iter=max_iter, print_every=0, force=True)
+        if start is None:
+            half = Solution.load(out / "half_cycle" / "solution.npz")
+            guess, warm = full_stride_guess(half, load_gait(edits=GAIT_VARIANTS[BASE_VARIANT]), model), False
+        else:
+            guess, warm = start.as_guess(with_multipliers=True), True
+        prob = job.problem(model, cost, name=f"J_A4, prosthesis {k:g} N m/rad")
+        print(f"sweep: dorsiflexion stiffness {k:g} N m/rad", file=stream, flush=True)
+        sol = solve(prob, guess.resampled(n_intervals), warm=warm, nthread=nthread, print_every=0,
+                    options={"max_iter": max_iter}, meta={"problem": prob.name})
+        summ = write_outputs(job, sol, model, {"cost_name": "J_A4", "weights": list(values),
+                                               "prosthesis_dorsiflexion_stiffness": k},
+                             read_reference(reference, model))
+        rows[f"{k:g}"] = _row(summ, reference)
+        print("   ", _short(rows[f"{k:g}"]), file=stream, flush=True)
+        start = sol
+    return rows
+
+
+def _row(summ: dict, reference) -> dict:
+    g = summ["gait"]
+    keys = ("stance_pct_r", "stance_pct_l", "step_length_m_r", "step_length_m_l", "peak_vertical_grf_bw",
+            "peak_vertical_grf_bw_l", "ankle_range_deg", "ankle_range_deg_l", "knee_range_deg_l", "hip_range_deg_l",
+            "stance_knee_flexion_deg", "stance_knee_flexion_deg_l", "socket_peak_pistoning_n_r",
+            "socket_peak_pistoning_bw_r", "socket_peak_moment_nm_r", "metabolic_rate_w",
+            "cost_of_transport_gross_j_per_m_kg", "cost_of_transport_net_j_per_m_kg")
+    row = {"success": summ["success"], "status": summ["status"], "iterations": summ["iterations"],
+           "stride_frequency_hz": summ["stride_frequency_hz"], **{k: g.get(k, float("nan")) for k in keys}}
+    row["cot_gross"] = row.pop("cost_of_transport_gross_j_per_m_kg")
+    row["cot_net"] = row.pop("cost_of_transport_net_j_per_m_kg")
+    if reference is not None and "E_kinematics_sd_l" in summ:  # the intact leg against able-bodied data
+        row["E_intact_kinematics_sd"] = summ["E_kinematics_sd_l"]
+        row["E_intact_grf_sd"] = summ["E_grf_sd_l"]
+    return row
+
+
+def _short(row: dict) -> dict:
+    keys = ("success", "cot_gross", "stride_frequency_hz", "stance_pct_r", "stance_pct_l", "socket_peak_pistoning_n_r")
+    return {k: round(row[k], 3) if isinstance(row[k], float) else row[k] for k in keys}
+
+
+def _figure(out: Path, names, data) -> None:
+    """Joint angles and vertical GRF of both legs over the stride, the prosthesis angle
+    and the socket loads, one line per case (amputee.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..costs.socket import socket_column  # noqa: PLC0415
+
+    fig, axes = plt.subplots(3, 3, figsize=(12, 9))
+    panels = [("hip_flexion", "hip flexion (deg)"), ("knee_angle", "knee angle (deg)"),
+              ("ankle_angle", "ankle angle (deg)"), ("grf_vertical", "vertical GRF (BW)")]
+    for name in names:
+        path = out / name / "solution.npz"
+        if not path.exists():
+            continue
+        model = load_gait(edits=GAIT_VARIANTS["compliant" if name == "able_bodied" else "amputee"])
+        sol = Solution.load(path)
+        stride = Stride.of(sol, model)
+        cyc = stride.cycle(model, muscles=False)
+        pct = np.asarray(cyc.pct)
+        for k, (var, label) in enumerate(panels[:3]):
+            for side, ls in (("r", "-"), ("l", "--")):
+                axes.flat[k].plot(pct, np.degrees(cyc.mean[f"{var}_{side}"]), ls, label=f"{name} {side}")
+            axes.flat[k].set_ylabel(label)
+        for side, ax in (("r", axes.flat[3]), ("l", axes.flat[4])):
+            ax.plot(pct, np.asarray(cyc.mean[f"grf_vertical_{side}"]) / model.weight, label=name)
+            ax.set_ylabel(f"vertical GRF {'prosthetic (r)' if side == 'r' else 'intact (l)'} (BW)")
+        if name != "able_bodied":
+            t = stride.time / stride.duration * 100.0
+            axes.flat[5].plot(t, -stride.col(socket_column("pistoning")) / model.weight, label=name)
+            axes.flat[6].plot(t, stride.col(socket_column("flexion")), label=name)
+            q = np.degrees(stride.col("q:ankle_angle_r"))
+            k_d, k_p = 500.0, 100.0
+            axes.flat[7].plot(t, q, label=name)
+            axes.flat[8].plot(q, -np.where(q > 0, k_d, k_p) * np.radians(q), label=name)
+    axes.flat[5].set_ylabel("socket pistoning force (BW)")
+    axes.flat[6].set_ylabel("socket sagittal moment (N·m)")
+    axes.flat[7].set_ylabel("prosthetic ankle angle (deg)")
+    axes.flat[8].set_xlabel("prosthetic ankle angle (deg)")
+    axes.flat[8].set_ylabel("prosthesis spring moment (N·m)")
+    for ax in axes.flat[:8]:
+        ax.set_xlabel("% stride from right (prosthetic) heel strike")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=6)
+    axes.flat[5].legend(fontsize=6)
+    fig.suptitle("Transtibial amputee (right), passive prosthesis, 1.25 m/s; solid = right, dashed = left")
+    fig.tight_layout()
+    fig.savefig(out / "amputee.png", dpi=100)
+    plt.close(fig)
+
+
+def report(data: dict) -> str:
+    """The study's Markdown tables: the costs beside the seed's Table S-4, the sweep."""
+    ref = data.get("reference")
+    lines = [f"Chapter 5, transtibial amputee (right) with a passive prosthesis, full stride, {data['n_intervals']} "
+             f"intervals, {data['speed_m_s']:g} m/s, from the built-in start.  Side r = prosthetic, l = intact.  "
+             "Metabolic increase against the able-bodied model on the same problem (J_A4).", "",
+             "| cost | converged | CoT gross / net (J/m/kg) | metabolic vs able-bodied | stride f (Hz) | stance r / l (%) "
+             "| step length r / l (m) | peak vGRF r / l (BW) | prosthesis ankle range (deg) | intact knee / hip range "
+             "(deg) | socket peak force (BW) / moment (N·m) |" + (" E intact leg kin / GRF (SD) |" if ref else "")
+             + " seed: E kin, E GRF, CoT, f |",
+             "|" + "---|" * (12 + (1 if ref else 0))]
+    for name, r in data["rows"].items():
+        seed = ", ".join(f"{v:.2f}" for v in r["seed"]) if r.get("seed") else "—"
+        e = f" {r['E_intact_kinematics_sd']:.2f} / {r['E_intact_grf_sd']:.2f} |" if ref and "E_intact_kinematics_sd" in r \
+            else (" — |" if ref else "")
+        lines.append(
+            f"| {name} | {'yes' if r['success'] else 'NO'} | {r['cot_gross']:.2f} / {r['cot_net']:.2f} | "
+            f"{r['metabolic_increase_pct']:+.0f} % | {r['stride_frequency_hz']:.2f} | {r['stance_pct_r']:.0f} / "
+            f"{r['stance_pct_l']:.0f} | {r['step_length_m_r']:.2f} / {r['step_length_m_l']:.2f} | "
+            f"{r['peak_vertical_grf_bw']:.2f} / {r['peak_vertical_grf_bw_l']:.2f} | "
+            + ("—" if name == "able_bodied" else f"{r['ankle_range_deg']:.0f}")
+            + f" | {r['knee_range_deg_l']:.0f} / {r['hip_range_deg_l']:.0f} | "
+            + ("—" if name == "able_bodied" else f"{r['socket_peak_pistoning_bw_r']:.2f} / {r['socket_peak_moment_nm_r']:.0f}")
+            + f" |{e} {seed} |")
+    if data.get("sweep"):
+        lines += ["", "Prosthesis dorsiflexion stiffness sweep (J_A4, plantarflexion 100 N·m/rad, each solve from the "
+                  "previous):", "",
+                  "| k dorsiflexion (N·m/rad) | converged | CoT gross (J/m/kg) | metabolic rate (W) | stance r / l (%) "
+                  "| prosthesis ankle range (deg) | socket peak force (BW) / moment (N·m) |",
+                  "|---|---|---|---|---|---|---|"]
+        for k, r in data["sweep"].items():
+            lines.append(f"| {k} | {'yes' if r['success'] else 'NO'} | {r['cot_gross']:.2f} | "
+                         f"{r['metabolic_rate_w']:.0f} | {r['stance_pct_r']:.0f} / {r['stance_pct_l']:.0f} | "
+                         f"{r['ankle_range_deg']:.0f} | {r['socket_peak_pistoning_bw_r']:.2f} / "
+                         f"{r['socket_peak_moment_nm_r']:.0f} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,59 @@
+"""Device design by bilevel optimisation: bad input fails before any solve, and a small
+prosthesis design (2 generations, coarse mesh) resumes bit for bit."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from mjgait.errors import ConfigError
+from mjgait.studies.design import design, exo_mass
+
+
+@pytest.mark.parametrize("device, kwargs, match", [
+    ("prosthesis", {"objective": "comfort"}, "objective"),
+    ("exo", {"objective": "socket"}, "exo design can minimise metabolic"),
+    ("prosthesis", {"lower": (800.0, 100.0), "upper": (400.0, 1500.0)}, "lower < upper"),
+    ("prosthesis", {"lower": (-1.0, 100.0)}, "--lower"),
+    ("prosthesis", {"upper": (float("nan"), 1500.0)}, "--upper"),
+    ("knee", {}, "device"),
+])
+def test_bad_design_input(tmp_path, device, kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        design(device, tmp_path / "d", **kwargs)
+    assert not (tmp_path / "d").exists()
+
+
+def test_exo_mass_model():
+    assert exo_mass(1.0) == pytest.approx(0.83)  # the seed's device at 1 N m/kg
+    assert exo_mass(2.0) > exo_mass(1.0)
+
+
+@pytest.mark.slow
+def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
+    kw = {"n_intervals": 8, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 300}
+    full = tmp_path / "full"
+    a = design("prosthesis", full, maxiter=2, **kw)
+    part = tmp_path / "part"
+    part.mkdir()
+    shutil.copytree(full / "start", part / "start")  # the same fixed start, not solved again
+    shutil.copytree(full / "start_half_cycle", part / "start_half_cycle")
+    design("prosthesis", part, maxiter=1, **kw)
+    with pytest.raises(ConfigError, match="--resume"):
+        design("prosthesis", part, maxiter=2, **kw)
+    b = design("prosthesis", part, maxiter=2, resume=True, **kw)
+    assert a["evaluations"] == b["evaluations"] == 4
+    assert a["w"] == b["w"] and a["value"] == b["value"]
+
+    def rows(folder):
+        return [json.loads(line) for line in (folder / "search" / "evaluations.jsonl").read_text().splitlines()]
+
+    ra, rb = rows(full), rows(part)
+    assert [r["w"] for r in ra] == [r["w"] for r in rb]
+    assert [r["e"] for r in ra] == [r["e"] for r in rb]
+    lo, hi = np.array([100.0, 100.0]), np.array([1500.0, 1500.0])
+    assert all(np.all((lo <= np.array(r["w"])) & (np.array(r["w"]) <= hi)) for r in ra)
+    assert (full / "design.png").stat().st_size > 10_000
