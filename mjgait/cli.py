@@ -142,7 +142,7 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
 
     _check_bilevel(args, experimental=False)
 
-    logger = logger_from_args(args, None, "bilevel synthetic")
+    logger = logger_from_args(args, _bilevel_model(args), "bilevel synthetic")
     with logger or contextlib.nullcontext():
         summary = run_synthetic(Path(args.out), true_weights=args.true_weights, start_weights=args.start_weights,
                                 seed=args.seed, maxiter=args.generations, popsize=args.popsize,
@@ -159,12 +159,23 @@ def _bilevel_synthetic(args: argparse.Namespace) -> int:
     return 0 if summary["success"] else 1
 
 
+def _bilevel_model(args: argparse.Namespace):
+    """The model the bilevel lower levels walk, for the Rerun logger to draw the best gait
+    on (None without --rerun)."""
+    if getattr(args, "rerun", None) is None:
+        return None
+    from .model import load_gait
+    from .variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS
+
+    return load_gait(edits=GAIT_VARIANTS[DEFAULT_GAIT_VARIANT])
+
+
 def _bilevel_experimental(args: argparse.Namespace) -> int:
     from .studies.identify import run_experimental
 
     _check_bilevel(args, experimental=True)
 
-    logger = logger_from_args(args, None, "bilevel experimental")
+    logger = logger_from_args(args, _bilevel_model(args), "bilevel experimental")
     with logger or contextlib.nullcontext():
         summary = run_experimental(Path(args.out), args.reference, seed=args.seed, maxiter=args.generations,
                                    popsize=args.popsize, restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps,

@@ -203,3 +203,20 @@ def test_reference_band_beside_the_curves(gait, tmp_path):
     for leaf in ("mean", "lo", "hi"):
         assert s.samples(f"curves/joint_angles/knee_angle_r_ref/{leaf}", GAIT_CYCLE_PCT) == 100
     assert s.samples("curves/grf/r/vertical_ref/mean", GAIT_CYCLE_PCT) == 100
+
+
+def test_bilevel_draws_the_best_gait_per_generation(recording, gait, tmp_path):
+    """A generation whose best evaluation has a solution file: the walker and the curves
+    of that gait, its 0 % pose on the generation timeline; drawn again only when it changes."""
+    _, sol, _, _ = recording
+    best = sol.save(tmp_path / "best.npz")
+    path = tmp_path / "bilevel_gait.rrd"
+    with RerunLogger(gait, path=path, every=0) as logger:
+        for g, payload in ((1, None), (2, str(best)), (3, str(best))):
+            logger.log_generation(SimpleNamespace(
+                generation=g, best_w=np.ones(4), best_e=1.0 / g, sigma=0.5, mean_w=np.ones(4), evaluations=4 * g,
+                failures=0, best_payload=payload))
+    s = read_summary(path)
+    assert s.samples("world/bodies/pelvis", GENERATION) == 1  # generation 2 only: 3 repeats its best
+    assert s.samples("world/bodies/pelvis", GAIT_CYCLE_PCT) == 2 * N * S
+    assert s.samples("curves/joint_angles/knee_angle_r", GAIT_CYCLE_PCT) == 2 * N * S

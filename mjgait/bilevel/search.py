@@ -150,6 +150,7 @@ class GenerationInfo:
     elapsed_s: float  # wall time so far, over all sessions of the run
     records: tuple[Record, ...]  # this generation's evaluations in ask order
     run: int = 0  # 0 for the first CMA-ES run, r after the r-th restart
+    best_payload: Any = None  # the best evaluation's payload (e.g. its solution file)
 
 
 @dataclass(frozen=True, eq=False)
@@ -613,6 +614,7 @@ class Search:
             elapsed_s=elapsed,
             records=new,
             run=st.run,
+            best_payload=st.best_payload,
         )
         st.history.append(info)
         st.generation, st.wall_s = generation, elapsed

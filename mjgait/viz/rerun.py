@@ -337,6 +337,7 @@ class RerunLogger:
         self.n_refreshes = 0
         self.n_solutions = 0
         self.n_generations = 0
+        self._best_gait: str | None = None  # the best-gait file last drawn (bilevel)
         self.model: Model | None = None
         self._data: mujoco.MjData | None = None
         self._feet: _Feet | None = None
@@ -579,7 +580,30 @@ class RerunLogger:
                 tuple(f"w{i + 1}" for i in range(len(w)))
             for n, v in zip(names, w):
                 self._scalars(_entity("bilevel", label, n), idx, [float(v)])
+        payload = getattr(info, "best_payload", None)
+        if self.model is not None and isinstance(payload, (str, Path)) and str(payload) != self._best_gait \
+                and Path(payload).is_file():
+            self._log_best_gait(Path(payload), g, best_e)
         self.n_generations += 1
+
+    def _log_best_gait(self, path: Path, generation: int, best_e: float) -> None:
+        """The best evaluation's gait when it changes: the walker and the curves over the
+        stride (replacing the previous best's), its 0 % pose on the generation timeline."""
+        import rerun as rr  # noqa: PLC0415
+
+        from ..ocp import Solution  # noqa: PLC0415
+
+        sol = Solution.load(path)
+        model = self.model
+        if sol.X.shape[1] != model.nx or tuple(sol.columns[:model.nx]) != model.state_labels:
+            return  # a lower level of another model: nothing to draw it on
+        span = Stride.from_solution(sol, _ctrl_mirror(model) if sol.mirror_columns is not None else None).percent_grid()
+        frames = self._log_world(span, generation, with_time=False, step=GENERATION)
+        self._log_curves(span, frames)
+        self._stream.log("solution/summary", rr.TextDocument(
+            f"**Best gait so far** (generation {generation}, e = {best_e:.4g}): `{path.name}`\n\n"
+            + _summary_markdown(sol.summary()), media_type="text/markdown"), static=True)
+        self._best_gait = str(path)
 
     # ------------------------------------------------------------------ pieces
     def _scalars(self, entity: str, indexes: list, values, label: str | None = None) -> None:
@@ -633,16 +657,16 @@ class RerunLogger:
             idx.append(rr.TimeColumn(TIME, duration=span.time))
         return idx
 
-    def _log_world(self, span: _Span, it: int, *, with_time: bool) -> _Frames:
-        """Body poses, GRF arrows, CoM and muscles over the span, plus the 0 % pose on the
-        iteration timeline."""
+    def _log_world(self, span: _Span, it: int, *, with_time: bool, step: str = ITERATION) -> _Frames:
+        """Body poses, GRF arrows, CoM and muscles over the span, plus the 0 % pose at ``it``
+        on the ``step`` timeline (IPOPT iterations, or bilevel generations)."""
         import rerun as rr  # noqa: PLC0415
 
         model = self.model
         assert model is not None and self._data is not None and self._feet is not None
         frames = _kinematics(model, self._data, span, self._feet, self._tendons)
         full = self._indexes(span, with_time)
-        one = [rr.TimeColumn(ITERATION, sequence=[it])]
+        one = [rr.TimeColumn(step, sequence=[it])]
         names = self._body_names(model)
 
         def send(entity: str, columns_for) -> None:
