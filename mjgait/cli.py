@@ -298,7 +298,8 @@ def _view(args: argparse.Namespace) -> int:
     cmd = viewer_command(args.file) + ["--serve-web", "--web-viewer-port", str(port), "--port", str(grpc)]
     print(f"serving the web viewer: open http://localhost:{port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc}%2Fproxy\n"
           f"from another machine, tunnel both ports first: ssh -L {port}:localhost:{port} -L {grpc}:localhost:{grpc} "
-          "THIS_HOST\n(Ctrl-C stops the server)", flush=True)
+          "THIS_HOST\nwithout WebGPU (headless or software-rendered browsers) add &renderer=webgl to the URL\n"
+          "(Ctrl-C stops the server)", flush=True)
     return int(subprocess.call(cmd))
 
 

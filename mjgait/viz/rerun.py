@@ -267,16 +267,30 @@ def _grpc_url(address: str) -> str:
                       "(HOST:PORT, PORT or rerun+http://HOST:PORT/proxy)")
 
 
-def default_blueprint() -> rrb.Blueprint:
-    """The viewer layout: model and solver progress left, gait curves right."""
+def _eye(model: Model | None) -> dict:
+    """The 3-D view's camera: a side view following the pelvis for a walking model; for
+    another model (the arm), a side view framing its bodies at the reference pose."""
+    if model is None or "pelvis_tx" in model.joint_names:
+        return {"position": [0.5, -3.6, 1.1], "look_target": [0.5, 0.0, 0.9], "tracking_entity": "world/bodies/pelvis"}
+    data = mujoco.MjData(model.mj)
+    mujoco.mj_kinematics(model.mj, data)
+    pts = data.xpos[1:]
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    extent = float(max(np.ptp(pts, axis=0).max(), 0.2))
+    return {"position": [float(centre[0]), float(centre[1] - 2.2 * extent), float(centre[2] + 0.2 * extent)],
+            "look_target": [float(c) for c in centre]}
+
+
+def default_blueprint(model: Model | None = None) -> rrb.Blueprint:
+    """The viewer layout: model and solver progress left, gait curves right; the camera
+    as :func:`_eye` sets it for ``model``."""
     import rerun.blueprint as rrb  # noqa: PLC0415
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(origin="world", name="model", eye_controls=rrb.EyeControls3D(
-                    kind=rrb.Eye3DKind.Orbital, position=[0.5, -3.6, 1.1], look_target=[0.5, 0.0, 0.9],
-                    eye_up=[0.0, 0.0, 1.0], tracking_entity="world/bodies/pelvis")),
+                    kind=rrb.Eye3DKind.Orbital, eye_up=[0.0, 0.0, 1.0], **_eye(model))),
                 rrb.Tabs(
                     rrb.BarChartView(origin="solution/ipopt/objective", name="IPOPT objective per iteration"),
                     rrb.BarChartView(origin="solution/ipopt/log10_inf_pr", name="IPOPT log10 inf_pr"),
@@ -348,7 +362,7 @@ class RerunLogger:
         self._last_iteration: int | None = None
         self._closed = False
         self._stream = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-        bp = default_blueprint() if blueprint else None
+        bp = default_blueprint(model) if blueprint else None
         sinks: list[Any] = []
         try:
             if spawn:
