@@ -132,6 +132,11 @@ class DeviceEvaluation:
                           wall_s=time.perf_counter() - t0, message=sol.message[:80], payload=str(path))
 
 
+TOLFUN = {"metabolic": 0.5, "socket": 1e-3}
+"""CMA-ES stops when its best values of recent generations lie within this (W; BW): about
+the spread of the lower level's local optima (warm starts from different designs reach
+gaits whose metabolic rates differ by ~1 W at the same design)."""
+
 DESIGN_PARAMETERS = {"prosthesis": (PARAMETERS, BOUNDS, (500.0, 100.0), OBJECTIVES),
                      "exo": (EXO_PARAMETERS, EXO_BOUNDS, (1.0,), ("metabolic",))}
 """Per device: parameter names, default bounds, the default design (the search's start)
@@ -171,7 +176,7 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
                                 n_intervals=n_intervals, speed=speed, max_iter=max_iter, nthread=nthread)
     with make_executor(executor) as ex:
         res = optimize(evaluate, lower, upper, out / "search", w0=w0, sigma0=2.0, popsize=popsize, maxiter=maxiter,
-                       seed=seed, tolfun=1e-3 if objective == "metabolic" else 1e-5, tolx=1e-2, names=names,
+                       seed=seed, tolfun=TOLFUN[objective], tolx=1e-2, names=names,
                        executor=ex, resume=resume, force=force, evaluate_mean=False)
     on_bound = [names[i] for i in range(n)
                 if res.success and (res.w[i] <= lower[i] * 1.01 or res.w[i] >= upper[i] * 0.99)]
