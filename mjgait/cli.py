@@ -271,11 +271,12 @@ def logger_from_args(args: argparse.Namespace, model, name: str):
 
     every = config.integer("--rerun-every", getattr(args, "rerun_every", 10), minimum=1)
     value = str(value)
+    kw = {"name": name, "every": every, "bilevel": name.startswith("bilevel")}
     if value == SPAWN:
-        return RerunLogger(model, name=name, spawn=True, every=every)
+        return RerunLogger(model, spawn=True, **kw)
     if value.lower().endswith(".rrd"):
-        return RerunLogger(model, name=name, path=value, every=every)
-    return RerunLogger(model, name=name, connect=value, every=every)
+        return RerunLogger(model, path=value, **kw)
+    return RerunLogger(model, connect=value, **kw)
 
 
 def _view(args: argparse.Namespace) -> int:

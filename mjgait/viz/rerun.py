@@ -281,9 +281,9 @@ def _eye(model: Model | None) -> dict:
             "look_target": [float(c) for c in centre]}
 
 
-def default_blueprint(model: Model | None = None) -> rrb.Blueprint:
+def default_blueprint(model: Model | None = None, bilevel: bool = False) -> rrb.Blueprint:
     """The viewer layout: model and solver progress left, gait curves right; the camera
-    as :func:`_eye` sets it for ``model``."""
+    as :func:`_eye` sets it for ``model``; a ``bilevel`` run opens on its search's tab."""
     import rerun.blueprint as rrb  # noqa: PLC0415
 
     return rrb.Blueprint(
@@ -298,7 +298,9 @@ def default_blueprint(model: Model | None = None) -> rrb.Blueprint:
                                        name="IPOPT objective (iteration timeline)"),
                     rrb.TimeSeriesView(origin="solver/log10", name="IPOPT log10 inf_pr, inf_du, mu"),
                     rrb.TimeSeriesView(origin="costs", name="cost terms"),
-                    rrb.TimeSeriesView(origin="bilevel", name="bilevel"),
+                    rrb.TimeSeriesView(origin="bilevel", name="bilevel (generation timeline)"),
+                    rrb.BarChartView(origin="solution/bilevel/best_e", name="bilevel best e per generation"),
+                    active_tab="bilevel best e per generation" if bilevel else None,
                 ),
                 row_shares=[3, 2],
             ),
@@ -330,7 +332,7 @@ class RerunLogger:
     def __init__(self, model: Model | None = None, *, name: str = "mjgait", path: str | Path | None = None,
                  spawn: bool = False, connect: str | None = None, port: int = DEFAULT_PORT, every: int = 10,
                  grf_scale: float = 1.0, geom_groups: Sequence[int] = (0, 1, 2), muscles: bool = True,
-                 weight_names: Sequence[str] | None = None, blueprint: bool = True):
+                 weight_names: Sequence[str] | None = None, blueprint: bool = True, bilevel: bool = False):
         import rerun as rr  # noqa: PLC0415
 
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 0:
@@ -352,6 +354,7 @@ class RerunLogger:
         self.n_solutions = 0
         self.n_generations = 0
         self._best_gait: str | None = None  # the best-gait file last drawn (bilevel)
+        self._best_e_history: list[float] = []
         self.model: Model | None = None
         self._data: mujoco.MjData | None = None
         self._feet: _Feet | None = None
@@ -362,7 +365,9 @@ class RerunLogger:
         self._last_iteration: int | None = None
         self._closed = False
         self._stream = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-        bp = default_blueprint(model) if blueprint else None
+        bp = default_blueprint(model, bilevel) if blueprint else None
+        self._bilevel = bool(bilevel)
+        self._blueprint_for_model = blueprint and model is None  # the camera is set when a model arrives
         sinks: list[Any] = []
         try:
             if spawn:
@@ -425,6 +430,8 @@ class RerunLogger:
             self._feet = _feet(model)
             self._tendons = _muscle_tendons(model) if self.muscles else {}
             self._log_geometry(model)
+            if self._blueprint_for_model and _eye(model) != _eye(None):  # not a walker: frame it instead
+                self._stream.send_blueprint(default_blueprint(model, self._bilevel))
         elif model is not self.model and (model.mj.nbody != self.model.mj.nbody or model.nx != self.model.nx
                                           or model.nu != self.model.nu):
             raise ConfigError(f"model '{model.name}' does not match the model this Rerun recording draws "
@@ -582,6 +589,9 @@ class RerunLogger:
         best_e = float(info.best_e) if info.best_e is not None else float("nan")
         if np.isfinite(best_e):
             self._scalars("bilevel/best_e", idx, [best_e])
+        # the search so far as a static bar chart: visible on whichever timeline the viewer shows
+        self._best_e_history.append(best_e)
+        self._stream.log("solution/bilevel/best_e", rr.BarChart(np.asarray(self._best_e_history, float)), static=True)
         self._scalars("bilevel/sigma", idx, [float(info.sigma)])
         for key in ("evaluations", "failures"):
             if hasattr(info, key):
