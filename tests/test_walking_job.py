@@ -8,6 +8,7 @@ import io
 import json
 
 import mujoco
+import pytest
 
 from mjgait.ocp import Solution
 from mjgait.studies import walking as job_mod
@@ -42,3 +43,26 @@ def test_coarse_mesh_is_skipped_when_the_request_is_not_finer(tmp_path, monkeypa
     log = io.StringIO()
     _, summary = job_mod.predict(job, stream=log)
     assert "stage 2/2" in log.getvalue() and summary["mesh_stages"] == []
+
+
+def test_full_stride_of_the_amputee_from_the_built_in_start(tmp_path, monkeypatch):
+    """--stride full on an asymmetric variant: the able-bodied symmetric half cycle is the
+    start, mirrored into a full stride and mapped onto the amputee; the summary gives each
+    leg's measures and the socket loads (three iterations per stage: not converged, said so)."""
+    monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 4)
+    job = job_mod.WalkingJob(out=tmp_path / "amp", n_intervals=8, variant="amputee", stride="full", speed=1.25,
+                             max_iter=3, print_every=0, nthread=2)
+    log = io.StringIO()
+    sol, summary = job_mod.predict(job, "J_A4", stream=log)
+    assert "symmetric half cycle (J11 on the compliant model" in log.getvalue()
+    assert summary["half_cycle_start"]["variant"] == "compliant"
+    assert summary["stride"] == "full" and summary["model_variant"] == "amputee"
+    assert sol.n_intervals == 8 and sol.X.shape[1] == job.model().nx
+    g = summary["gait"]
+    for key in ("stance_pct_r", "stance_pct_l", "step_length_m_r", "step_length_m_l", "knee_range_deg_l",
+                "peak_vertical_grf_bw_l", "socket_peak_pistoning_n_r", "socket_peak_moment_nm_r"):
+        assert key in g and g[key] == g[key], key  # present, not NaN
+    assert g["step_time_s_r"] + g["step_time_s_l"] == pytest.approx(g["stride_time_s"])
+    assert summary["success"] is False
+    saved = json.loads((tmp_path / "amp" / "summary.json").read_text())
+    assert saved["gait"]["stance_pct_l"] == g["stance_pct_l"]
