@@ -25,3 +25,19 @@ def gait():
     from mjgait.model import load_gait
 
     return load_gait()
+
+
+def assert_gradient_matches_fd(ms, y, *, n_dirs: int = 4, rel: float = 2e-3, abs_tol: float = 1e-6,
+                               seed: int = 4) -> None:
+    """The shooting NLP's objective gradient at ``y`` against central differences along
+    random directions."""
+    import numpy as np  # noqa: PLC0415
+
+    g = ms.gradient(y)
+    h = 1e-6
+    rng = np.random.default_rng(seed)
+    for _ in range(n_dirs):
+        d = rng.normal(size=ms.n)
+        fd = (ms.objective(y + h * d) - ms.objective(y - h * d)) / (2 * h)
+        assert g @ d == pytest.approx(fd, rel=rel, abs=abs_tol)
+

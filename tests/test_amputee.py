@@ -7,6 +7,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from conftest import assert_gradient_matches_fd
 
 from mjgait.costs import SocketLoad, Trajectory, make_cost
 from mjgait.dynamics import SignalLayout
@@ -199,13 +200,7 @@ def test_ja5_through_the_shooting_nlp(amputee, intact):
     try:
         guess = full_stride_guess(parametric_guess(intact, 2, activation=0.2), intact, amputee)
         y = ms.initial_point(guess) + np.random.default_rng(3).normal(0, 1e-3, ms.n)
-        g = ms.gradient(y)
-        h = 1e-6
-        rng = np.random.default_rng(4)
-        for _ in range(3):
-            d = rng.normal(size=ms.n)
-            fd = (ms.objective(y + h * d) - ms.objective(y - h * d)) / (2 * h)
-            assert g @ d == pytest.approx(fd, rel=2e-3, abs=1e-6)
+        assert_gradient_matches_fd(ms, y, n_dirs=3)
     finally:
         ms.close()
 

@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import assert_gradient_matches_fd
 
 from mjgait.costs import (
     COSTS,
@@ -315,13 +316,7 @@ def test_shooting_gradient_matches_finite_differences(gait, name):
     try:
         y = ms.initial_point(parametric_guess(gait, 4, activation=0.2))
         y = y + np.random.default_rng(3).normal(0, 1e-3, y.shape)
-        g = ms.gradient(y)
-        h = 1e-6
-        rng = np.random.default_rng(4)
-        for _ in range(4):
-            d = rng.normal(size=ms.n)
-            fd = (ms.objective(y + h * d) - ms.objective(y - h * d)) / (2 * h)
-            assert g @ d == pytest.approx(fd, rel=2e-3, abs=1e-6)
+        assert_gradient_matches_fd(ms, y)
     finally:
         ms.close()
 
