@@ -245,6 +245,13 @@ def _sweeps(evaluate, res, names, lower, upper, n, stream) -> dict:
     return out
 
 
+UNITS = {"dorsiflexion_stiffness": "N·m/rad", "plantarflexion_stiffness": "N·m/rad", "torque_per_kg": "N·m/kg"}
+
+
+def _label(name: str) -> str:
+    return f"{name.replace('_', ' ')} ({UNITS.get(name, '')})"
+
+
 def _figure(path: Path, res, data) -> None:
     """The objective at every evaluation (2 parameters: over the plane, coloured; 1: as a
     curve) and each parameter's sweep through the optimum."""
@@ -270,7 +277,7 @@ def _figure(path: Path, res, data) -> None:
         if data["success"]:
             ax.plot(*data["w"], "k*", ms=14)
         ax.set_yscale("log")
-        ax.set_ylabel(names[1].replace("_", " "))
+        ax.set_ylabel(_label(names[1]))
     else:
         ax.plot([r.w[0] for r in ok], [r.e for r in ok], "o", label="evaluations")
         if data["success"]:
@@ -278,7 +285,7 @@ def _figure(path: Path, res, data) -> None:
         ax.set_ylabel(data["objective_unit"])
         ax.legend(fontsize=7)
     ax.set_xscale("log")
-    ax.set_xlabel(names[0].replace("_", " "))
+    ax.set_xlabel(_label(names[0]))
     ax.set_title("every evaluation")
     for ax, (i, name) in zip(axes[1:], enumerate(names), strict=True):
         rows = data["sweep"].get(name, [])
@@ -286,7 +293,7 @@ def _figure(path: Path, res, data) -> None:
         if data["success"]:
             ax.axvline(data["w"][i], color="k", ls=":")
         ax.set_xscale("log")
-        ax.set_xlabel(name.replace("_", " "))
+        ax.set_xlabel(_label(name))
         ax.set_ylabel(data["objective_unit"])
         ax.set_title("sweep through the optimum")
         ax.grid(alpha=0.3)
