@@ -116,7 +116,7 @@ def _check_bilevel(args: argparse.Namespace, experimental: bool) -> None:
     for flag in ("--start-weights",) + (() if experimental else ("--true-weights",)):
         values = getattr(args, flag[2:].replace("-", "_"))
         if values is not None:
-            w = config.numbers_list(flag, values, count=4, positive=True)
+            w = config.numbers_list(flag, values, count=len(lo), positive=True)
             outside = [i for i, v in enumerate(w) if not lo[i] <= v <= hi[i]]
             if outside:
                 raise ConfigError(f"{flag} {list(w)} lie outside the search box (--lower/--upper) for weight(s) "
@@ -177,7 +177,8 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
 
     logger = logger_from_args(args, _bilevel_model(args), "bilevel experimental")
     with logger or contextlib.nullcontext():
-        summary = run_experimental(Path(args.out), args.reference, seed=args.seed, maxiter=args.generations,
+        summary = run_experimental(Path(args.out), args.reference, cost=args.cost, seed=args.seed,
+                                   maxiter=args.generations,
                                    popsize=args.popsize, restarts=args.restarts, n_intervals=args.intervals, substeps=args.substeps,
                                    speed=args.speed, **({"starts": args.starts} if args.starts else {}),
                                    scheduler=args.scheduler, resume=args.resume, force=args.force,
@@ -191,14 +192,14 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
 
 
 def _bounds(args: argparse.Namespace, experimental: bool = False):
-    from .studies.identify import DEFAULT_BOUNDS, EXPERIMENTAL_BOUNDS
-
-    default = EXPERIMENTAL_BOUNDS if experimental else DEFAULT_BOUNDS
+    """The search box: --lower/--upper, else the problem's default (Problem 3: its cost's)."""
     from . import config
+    from .studies.identify import DEFAULT_BOUNDS, experimental_defaults
 
+    default = experimental_defaults(getattr(args, "cost", "J11"))[1] if experimental else DEFAULT_BOUNDS
     lo = args.lower if args.lower is not None else list(default[0])
     hi = args.upper if args.upper is not None else list(default[1])
-    return config.box("--lower", lo, "--upper", hi, count=4)
+    return config.box("--lower", lo, "--upper", hi, count=len(default[0]))
 
 
 def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
@@ -209,9 +210,9 @@ def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default 4 + 3 ln n)")
     p.add_argument("--restarts", type=int, default=1,
                    help="IPOP restarts, population doubled, when a run stalls or converges early (default 1)")
-    p.add_argument("--start-weights", type=_floats, default=None, help="start of the search (4 values)")
-    p.add_argument("--lower", type=_floats, default=None, help="lower bounds (4 values, > 0; default 0.1 each)")
-    p.add_argument("--upper", type=_floats, default=None, help="upper bounds (4 values; default 200 each, 2000 for experimental)")
+    p.add_argument("--start-weights", type=_floats, default=None, help="start of the search (one value per parameter)")
+    p.add_argument("--lower", type=_floats, default=None, help="lower bounds (one per parameter, > 0; default 0.1 each, or the cost's Table S-3 box)")
+    p.add_argument("--upper", type=_floats, default=None, help="upper bounds (one per parameter; default 200 each, 2000 for experimental J11)")
     p.add_argument("--intervals", type=int, default=15, help="lower-level intervals (default 15, the seed's grid)")
     p.add_argument("--substeps", type=int, default=None, help="physics steps per interval (default: 150 per half cycle)")
     p.add_argument("--speed", type=float, default=1.3)
@@ -522,8 +523,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "(0: none; default 15)")
     _add_bilevel_common(p)
     p.set_defaults(func=_bilevel_synthetic)
-    p = bsub.add_parser("experimental", help="Problem 3: fit J11 weights to measured gait")
+    p = bsub.add_parser("experimental", help="Problem 3: fit a cost's parameters (J11's weights by default) to "
+                                             "measured gait")
     p.add_argument("--reference", type=Path, required=True, help="gait-cycle CSV (means and SDs)")
+    p.add_argument("--cost", default="J11",
+                   help="the cost whose parameters are identified (J11 default; J4's exponent, J6/J13's muscle "
+                        "weights, J8-J12's term weights: the box the seed searched, Table S-3)")
     p.add_argument("--tolx", type=float, default=None, help="CMA-ES stop: step size in box units (default 0.01)")
     p.add_argument("--tolfun", type=float, default=None, help="CMA-ES stop: flat best e (default 1e-5)")
     _add_bilevel_common(p)

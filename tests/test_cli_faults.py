@@ -125,6 +125,10 @@ CASES = {
                                 "400,1500"], "lower < upper"),
     "design stiffness negative": (["design", "prosthesis", "--out", "{out}", "--lower=-5,100"], "--lower"),
     "design stiffness nan": (["design", "prosthesis", "--out", "{out}", "--upper", "nan,1500"], "--upper"),
+    "experimental cost without parameters": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}",
+                                              "--cost", "J2"], "no parameters"),
+    "experimental start count for J4": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}",
+                                         "--cost", "J4", "--start-weights", "5,5"], "--start-weights"),
     # others
     "info unknown model": (["info", "{tmp}/nomodel.xml"], "nomodel"),
     "view missing recording": (["view", "{tmp}/none.rrd"], "none.rrd"),

@@ -287,3 +287,38 @@ def test_force_removes_the_studys_products_and_resume_keeps_them(tmp_path):
     assert not (out / "target").exists() and not (out / "refine").exists() and not (out / identify.LOWER_LEVEL).exists()
     assert (out / "notes.txt").read_text() == "mine"  # only the study's own products go
     assert identify.LOWER_LEVEL in identify.STUDY_PRODUCTS and identify.REFINE_DIR in identify.STUDY_PRODUCTS
+
+
+@pytest.mark.parametrize("cost, n", [("J4", 1), ("J6", 8), ("J8", 2), ("J11", 4), ("J13", 12)])
+def test_problem_3_identifies_any_cost_with_parameters(cost, n, monkeypatch):
+    """The lower level walks the named cost with the upper level's parameters; its start and
+    box are the seed's (J11: the wide box), one name per parameter."""
+    start, (lo, hi), names = identify.experimental_defaults(cost)
+    assert len(start) == len(lo) == len(hi) == len(names) == n
+    assert all(a <= s <= b for s, a, b in zip(start, lo, hi, strict=True))
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_problem(model, cost_fn, **kw):
+        seen["cost"] = cost_fn
+        raise Stop
+
+    monkeypatch.setattr(identify, "walking_problem", fake_problem)
+    fitness = identify.GaitFitness(target="t.npz", store="s", cost=cost)
+    with pytest.raises(Stop):
+        fitness(np.asarray(start), None)
+    expected = identify.make_cost(cost, list(start))
+    assert [(w, type(t).__name__) for w, t in seen["cost"].terms] == [(w, type(t).__name__) for w, t in expected.terms]
+    settings = identify._lower_level_settings(fitness)
+    assert settings.get("cost") == (None if cost == "J11" else cost)  # J11 checkpoints keep their settings
+
+
+@pytest.mark.parametrize("cost, match", [("J2", "no parameters to identify"), ("J99", "unknown cost")])
+def test_problem_3_refuses_a_cost_without_parameters(tmp_path, cost, match):
+    ref = tmp_path / "ref.csv"
+    ref.write_text("x\n")
+    with pytest.raises(ConfigError, match=match):
+        identify.run_experimental(tmp_path / "out", ref, cost=cost, stream=io.StringIO())
+    assert not (tmp_path / "out").exists()

@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import metrics
 from ..bilevel import CheckpointStore, Evaluation, make_executor, optimize
-from ..costs import SEED_J11_WEIGHTS, j11
+from ..costs import COSTS, SEED_J11_WEIGHTS, cost_spec, make_cost
 from ..errors import ConfigError
 from ..io import environment, write_json
 from ..model import load_gait
@@ -143,6 +143,7 @@ class GaitFitness:
     nthread: int = 1
     max_iter: int = 500
     obj_change_tol: float | None = None  # IPOPT's acceptable_obj_change_tol; None: the solver's default
+    cost: str = "J11"  # the named cost (mjgait.costs.COSTS) whose parameters w are
 
     def _cycle(self, path: str, model) -> GaitCycle:
         p = Path(path)
@@ -153,7 +154,7 @@ class GaitFitness:
     def __call__(self, w: np.ndarray, warm_start) -> Evaluation:
         t0 = time.perf_counter()
         model = load_gait(edits=GAIT_VARIANTS[self.variant])
-        prob = walking_problem(model, j11(list(w)), speed=self.speed, n_intervals=self.n_intervals,
+        prob = walking_problem(model, make_cost(self.cost, list(w)), speed=self.speed, n_intervals=self.n_intervals,
                                substeps=self.substeps)
 
         def solve_from(path: str) -> Solution:
@@ -183,7 +184,7 @@ class GaitFitness:
 def _check_weights(w, lower, upper, what: str) -> None:
     from .. import config  # noqa: PLC0415
 
-    w = np.asarray(config.numbers_list(what, w, count=4, positive=True))
+    w = np.asarray(config.numbers_list(what, w, count=len(lower), positive=True))
     if np.any(w < np.asarray(lower)) or np.any(w > np.asarray(upper)):
         raise ConfigError(f"{what} {list(w)} lie outside the bounds {list(lower)}..{list(upper)}")
 
@@ -210,8 +211,11 @@ _LOWER_LEVEL_KEYS = ("warm_from_best", "sd_policy", "n_intervals", "substeps", "
 
 
 def _lower_level_settings(fitness: GaitFitness) -> dict:
-    return {**{k: getattr(fitness, k) for k in _LOWER_LEVEL_KEYS},
-            "reference_start": fitness.reference_start is not None, "sd_reference": fitness.sd_reference is not None}
+    out = {**{k: getattr(fitness, k) for k in _LOWER_LEVEL_KEYS},
+           "reference_start": fitness.reference_start is not None, "sd_reference": fitness.sd_reference is not None}
+    if fitness.cost != "J11":  # J11 runs keep the settings their checkpoints were written with
+        out["cost"] = fitness.cost
+    return out
 
 
 def _start_solution(out: Path) -> Path:
@@ -220,13 +224,13 @@ def _start_solution(out: Path) -> Path:
 
 
 def _initial_solution(out: Path, w0, n_intervals: int, substeps: int | None, speed: float, variant: str,
-                      stream) -> Path:
+                      stream, cost: str = "J11") -> Path:
     """Predictive solution at the start weights (from the built-in guess): the first warm start."""
     path = _start_solution(out).parent
     if not (path / "solution.npz").exists():
         print(f"lower level at the start weights {[round(float(v), 4) for v in w0]} (built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=path, speed=speed, n_intervals=n_intervals, substeps=substeps, variant=variant,
-                           print_every=0, force=True), "J11", list(w0))
+                           print_every=0, force=True), cost, list(w0))
     return path / "solution.npz"
 
 
@@ -425,15 +429,31 @@ def _make_target(target_dir: Path, true_weights, start_dir: Path, job: WalkingJo
     os.replace(tmp, target_dir)
 
 
-def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGHTS, seed: int = 1,
-                     bounds=EXPERIMENTAL_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
+def experimental_defaults(cost: str) -> tuple[tuple[float, ...], tuple[tuple[float, ...], tuple[float, ...]],
+                                              tuple[str, ...]]:
+    """(start parameters, box, names) of Problem 3 for a named cost: J11's start and wide
+    box (EXPERIMENTAL_BOUNDS); any other cost's seed values and the box the seed searched
+    (mjgait.costs.COSTS)."""
+    spec = cost_spec(cost)
+    if not spec.parameters or spec.bounds is None:
+        raise ConfigError(f"cost {spec.name} has no parameters to identify; costs with parameters: "
+                          f"{', '.join(n for n, c in COSTS.items() if c.parameters)}")
+    if spec.name == "J11":
+        return tuple(SEED_J11_WEIGHTS), EXPERIMENTAL_BOUNDS, tuple(WEIGHT_NAMES)
+    return tuple(spec.default), spec.bounds, tuple(spec.parameters)
+
+
+def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_weights=None, seed: int = 1,
+                     bounds=None, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                      restarts: int = DEFAULT_RESTARTS,
                      n_intervals: int = 15, substeps: int | None = None, speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
                      starts: str = EXPERIMENTAL_STARTS, tolx: float = EXPERIMENTAL_TOLX,
                      tolfun: float = EXPERIMENTAL_TOLFUN, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None) -> dict:
-    """Problem 3: fit the J11 weights to measured gait; compare with tracking and J2.
+    """Problem 3: fit a cost's parameters (J11's weights by default; any named cost with
+    parameters, ``cost``, the seed's Table S-3 way) to measured gait; compare with
+    tracking and J2.  ``start_weights``/``bounds`` None: :func:`experimental_defaults`.
 
     The tracking solution is solved first: it is the reference start of ``starts``
     (``LOWER_LEVEL_STARTS``).  ``tolx`` (box units) and ``tolfun`` are CMA-ES's own stop
@@ -444,7 +464,13 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     from .. import config  # noqa: PLC0415
 
     reference = config.existing_file("--reference", reference, "gait-cycle CSV")
-    lower, upper = bounds
+    cost = cost_spec(cost).name
+    default_start, default_box, names = experimental_defaults(cost)
+    start_weights = default_start if start_weights is None else tuple(start_weights)
+    lower, upper = default_box if bounds is None else bounds
+    if not (len(start_weights) == len(lower) == len(upper) == len(names)):
+        raise ConfigError(f"{cost} has {len(names)} parameters ({', '.join(names)}): the start and both bounds "
+                          f"need {len(names)} values each")
     _check_weights(start_weights, lower, upper, "start weights")
     metrics.sd_policy(sd_policy)
     model = load_gait(edits=GAIT_VARIANTS[variant])
@@ -454,17 +480,18 @@ def run_experimental(out: Path, reference: Path, *, start_weights=SEED_J11_WEIGH
     fitness = GaitFitness(target=str(reference), store=str(out / "evaluations"),
                           start=str(_start_solution(out)),
                           sd_policy=sd_policy, n_intervals=n_intervals, substeps=substeps, speed=speed,
-                          variant=variant, **_start_fields(starts, out / "tracking" / "solution.npz"))
+                          variant=variant, cost=cost, **_start_fields(starts, out / "tracking" / "solution.npz"))
     store.guard(LOWER_LEVEL, _lower_level_settings(fitness))
-    warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream)
+    warm = _initial_solution(out, start_weights, n_intervals, substeps, speed, variant, stream, cost)
     tsol, tsum = _tracking(WalkingJob(out=out / "tracking", speed=speed, n_intervals=n_intervals, substeps=substeps,
                                       variant=variant, reference=reference, print_every=0, force=True), stream)
     with make_executor(scheduler) as ex:
         res = optimize(fitness, lower, upper, out, w0=np.asarray(start_weights), sigma0=sigma0, popsize=popsize,
                        maxiter=maxiter, seed=seed, restarts=restarts, warm_start=str(warm),
-                       names=list(WEIGHT_NAMES), executor=ex, tolx=tolx, tolfun=tolfun,
+                       names=list(names), executor=ex, tolx=tolx, tolfun=tolfun,
                        resume=resume, force=force, callback=callback)
-    summary = {"problem": "experimental", **_estimates(res, None), "sd_policy": sd_policy,
+    summary = {"problem": "experimental", "cost": cost, "parameters": list(names), **_estimates(res, None),
+               "sd_policy": sd_policy,
                "tolx": tolx, "tolfun": tolfun, "n_intervals": n_intervals, "variant": variant,
                "lower_level_starts": starts,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
