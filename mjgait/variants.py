@@ -364,12 +364,19 @@ def _prosthetic_foot_mass(calcn, toes, pros: Prosthesis) -> None:
         body.inertia = np.asarray(body.inertia, dtype=float) * scale
 
 
+def amputee_variant(prosthesis: Prosthesis | None = None, side: str = "r") -> tuple[SpecEdit, ...]:
+    """The edits of the ``amputee`` variant: the default (compliant) model with a
+    transtibial amputation of ``side`` and ``prosthesis`` (default :class:`Prosthesis`)."""
+    return (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits,
+            transtibial_amputation(side, prosthesis))
+
+
 # Named variants a user can select on the command line.
 GAIT_VARIANTS = {
     "compliant": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits),
     "rigid": (refit_slack_lengths,),
     "table-s1": (),
-    "amputee": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits, transtibial_amputation("r")),
+    "amputee": amputee_variant(),
 }
 DEFAULT_GAIT_VARIANT = "compliant"
 SYMMETRIC_BASE = {"amputee": "compliant"}

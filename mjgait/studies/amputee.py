@@ -29,7 +29,7 @@ from ..io import ResultFolder, atomic_write_text, write_json
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..stride import Stride
-from ..variants import GAIT_VARIANTS, Prosthesis, transtibial_amputation
+from ..variants import GAIT_VARIANTS, Prosthesis, amputee_variant
 from ..walking import full_stride_guess
 from .walking import WalkingJob, predict, read_reference, write_outputs
 
@@ -49,9 +49,7 @@ def amputee_model(dorsiflexion_stiffness: float | None = None):
     """The amputee variant, optionally with another prosthesis dorsiflexion stiffness."""
     if dorsiflexion_stiffness is None:
         return load_gait(edits=GAIT_VARIANTS["amputee"])
-    edits = tuple(e for e in GAIT_VARIANTS["amputee"] if not e.__name__.startswith("transtibial"))
-    pros = Prosthesis(dorsiflexion_stiffness=float(dorsiflexion_stiffness))
-    return load_gait(edits=(*edits, transtibial_amputation("r", pros)))
+    return load_gait(edits=amputee_variant(Prosthesis(dorsiflexion_stiffness=float(dorsiflexion_stiffness))))
 
 
 def run(out: Path, *, cases=CASES, reference: Path | None = None, n_intervals: int = N_INTERVALS,

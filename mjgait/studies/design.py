@@ -56,13 +56,10 @@ def exo_mass(torque_per_kg: float) -> float:
 def prosthesis_model(w):
     """The amputee variant with prosthesis stiffnesses ``w`` = (dorsiflexion, plantarflexion)."""
     from ..model import load_gait  # noqa: PLC0415
-    from ..variants import GAIT_VARIANTS, transtibial_amputation  # noqa: PLC0415
-
-    edits = tuple(e for e in GAIT_VARIANTS["amputee"] if not e.__name__.startswith("transtibial"))
-    from ..variants import Prosthesis  # noqa: PLC0415
+    from ..variants import Prosthesis, amputee_variant  # noqa: PLC0415
 
     pros = Prosthesis(dorsiflexion_stiffness=float(w[0]), plantarflexion_stiffness=float(w[1]))
-    return load_gait(edits=(*edits, transtibial_amputation("r", pros)))
+    return load_gait(edits=amputee_variant(pros))
 
 
 def exo_model(w):
