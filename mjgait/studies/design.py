@@ -306,5 +306,7 @@ def report(data: dict) -> str:
     return (f"{data['device']} design, minimising {data['objective']} ({data['cost']}, {data['speed_m_s']:g} m/s, "
             f"{data['n_intervals']} intervals): {w}; objective {data['value']:.4g} {data['objective_unit']} against "
             f"{data['default_value']:.4g} for the default design {data['default_design']} "
-            f"({'converged' if data['success'] else 'NOT converged'}: {data['message']}; {bound}); "
-            f"{data['generations']} generations, {data['evaluations']} evaluations, {data['wall_s'] / 60:.0f} min.\n")
+            f"({bound}; the search stopped: {data['message']}; "
+            f"{'a converged lower level' if data['success'] else 'NO converged lower level'}, "
+            f"{data['failures']} of {data['evaluations']} evaluations failed); "
+            f"{data['generations']} generations, {data['wall_s'] / 60:.0f} min.\n")
