@@ -34,7 +34,8 @@ def test_exo_mass_model():
 
 @pytest.mark.slow
 def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
-    kw = {"n_intervals": 8, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 300}
+    # short lower levels (some end unconverged, ranked as failures): resuming must reproduce those too
+    kw = {"n_intervals": 8, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 80}
     full = tmp_path / "full"
     a = design("prosthesis", full, maxiter=2, **kw)
     part = tmp_path / "part"
@@ -46,7 +47,8 @@ def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
         design("prosthesis", part, maxiter=2, **kw)
     b = design("prosthesis", part, maxiter=2, resume=True, **kw)
     assert a["evaluations"] == b["evaluations"] == 4
-    assert a["w"] == b["w"] and a["value"] == b["value"]
+    assert a["failures"] == b["failures"]
+    assert a["w"] == b["w"] and (a["value"] == b["value"] or (a["value"] != a["value"] and b["value"] != b["value"]))
 
     def rows(folder):
         return [json.loads(line) for line in (folder / "search" / "evaluations.jsonl").read_text().splitlines()]

@@ -168,7 +168,7 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
     out.mkdir(parents=True, exist_ok=True)
     start = out / "start" / "solution.npz"
     if not start.exists():
-        _solve_start(device, build(w0), w0, cost_name, speed, n_intervals, start, nthread, max_iter, stream)
+        _solve_start(device, build(w0), w0, cost_name, speed, n_intervals, start, nthread, stream)
     evaluate = DeviceEvaluation(device=device, objective=objective, start=str(start), store=str(out / "evaluations"),
                                 n_intervals=n_intervals, speed=speed, max_iter=max_iter, nthread=nthread)
     with make_executor(executor) as ex:
@@ -194,9 +194,11 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
     return data
 
 
-def _solve_start(device, model, w0, cost_name, speed, n_intervals, path: Path, nthread, max_iter, stream) -> None:
+def _solve_start(device, model, w0, cost_name, speed, n_intervals, path: Path, nthread, stream,
+                 max_iter: int = 2000) -> None:
     """The fixed start: the default design's gait, from the built-in start (a symmetric
-    half cycle of the able-bodied model, mirrored into a full stride)."""
+    half cycle of the able-bodied model, mirrored into a full stride); it must converge,
+    so it has the solver's full iteration budget whatever the evaluations' ``max_iter``."""
     from ..model import load_gait  # noqa: PLC0415
     from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS  # noqa: PLC0415
     from ..walking import full_stride_guess  # noqa: PLC0415
