@@ -41,7 +41,6 @@ def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
     part = tmp_path / "part"
     part.mkdir()
     shutil.copytree(full / "start", part / "start")  # the same fixed start, not solved again
-    shutil.copytree(full / "start_half_cycle", part / "start_half_cycle")
     design("prosthesis", part, maxiter=1, **kw)
     with pytest.raises(ConfigError, match="--resume"):
         design("prosthesis", part, maxiter=2, **kw)

@@ -9,9 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..variants import SOCKET_SENSORS
 from .base import CostGrad, CostTerm, Residuals
 
-SOCKET_COMPONENTS = {"pistoning": ("socket_force", 2), "flexion": ("socket_torque", 1)}
+SOCKET_COMPONENTS = {"pistoning": (SOCKET_SENSORS[0], 2), "flexion": (SOCKET_SENSORS[1], 1)}
 """Load -> (sensor, component in the socket frame): the force along the shank axis (z)
 and the moment about the sagittal axis (y; the model's hinges turn about -y)."""
 

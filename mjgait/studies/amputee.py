@@ -30,8 +30,7 @@ from ..model import load_gait
 from ..ocp import Solution, solve
 from ..stride import Stride
 from ..variants import GAIT_VARIANTS, Prosthesis, amputee_variant
-from ..walking import full_stride_guess
-from .walking import WalkingJob, predict, read_reference, write_outputs
+from .walking import WalkingJob, load_guess, predict, read_reference, write_outputs
 
 SPEED = 1.25  # m/s (seed ch. 5)
 N_INTERVALS = 30  # full stride, the seed's 31 nodes
@@ -121,9 +120,8 @@ def _sweep(out: Path, stiffness, speed, n_intervals, max_iter, nthread, referenc
         name = f"sweep_k{k:g}"
         job = WalkingJob(out=out / name, speed=speed, n_intervals=n_intervals, variant="amputee", stride="full",
                          reference=reference, nthread=nthread, max_iter=max_iter, print_every=0, force=True)
-        if start is None:
-            half = Solution.load(out / "half_cycle" / "solution.npz")
-            guess, warm = full_stride_guess(half, load_gait(edits=GAIT_VARIANTS[BASE_VARIANT]), model), False
+        if start is None:  # the able-bodied half cycle, mirrored (as predict's --guess does)
+            guess, warm = load_guess(out / "half_cycle", model, n_intervals, full_stride=True), False
         else:
             guess, warm = start.as_guess(with_multipliers=True), True
         prob = job.problem(model, cost, name=f"J_A4, prosthesis {k:g} N m/rad")
@@ -195,7 +193,7 @@ def _figure(out: Path, names, data) -> None:
             axes.flat[5].plot(t, -stride.col(socket_column("pistoning")) / model.weight, label=name)
             axes.flat[6].plot(t, stride.col(socket_column("flexion")), label=name)
             q = np.degrees(stride.col("q:ankle_angle_r"))
-            k_d, k_p = 500.0, 100.0
+            k_d, k_p = Prosthesis().dorsiflexion_stiffness, Prosthesis().plantarflexion_stiffness
             axes.flat[7].plot(t, q, label=name)
             axes.flat[8].plot(q, -np.where(q > 0, k_d, k_p) * np.radians(q), label=name)
     axes.flat[5].set_ylabel("socket pistoning force (BW)")

@@ -78,13 +78,14 @@ def objective_value(objective: str, sol: Solution, model) -> float:
     pistoning force (body weights)."""
     if objective == "metabolic":
         return float(metabolic_cost(sol, model)["metabolic_rate_w"])
-    from ..costs.socket import socket_column  # noqa: PLC0415
+    from ..walking import socket_loads  # noqa: PLC0415
 
-    f = Stride.of(sol, model).col(socket_column("pistoning"))
-    return float(np.sqrt(np.mean(np.asarray(f) ** 2)) / model.weight)
+    return socket_loads(Stride.of(sol, model))["socket_rms_pistoning_n_r"] / model.weight
 
 
-DEVICES = {"prosthesis": (prosthesis_model, "J_A4", SPEED), "exo": (exo_model, "J11", EXO_SPEED)}
+DEVICES = {"prosthesis": (prosthesis_model, "J_A4", SPEED, "amputee"), "exo": (exo_model, "J11", EXO_SPEED, "compliant")}
+"""Per device: its model for parameters w, the cost it walks with, the speed, and the
+named variant whose built-in full-stride start its default design starts from."""
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class DeviceEvaluation:
         from ..weights import resolve_weights  # noqa: PLC0415
 
         t0 = time.perf_counter()
-        build, cost_name, _ = DEVICES[self.device]
+        build, cost_name, _, _ = DEVICES[self.device]
         model = build(w)
         values, _ = resolve_weights(cost_name, "compliant", None)
         prob = walking_problem(model, make_cost(cost_name, values or None), speed=self.speed,
@@ -160,7 +161,7 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
     n_intervals = config.integer("--intervals", n_intervals or (30 if device == "prosthesis" else 50), minimum=8)
     config.integer("--popsize", popsize, minimum=2)
     config.integer("--generations", maxiter, minimum=1)
-    build, cost_name, speed = DEVICES[device]
+    build, cost_name, speed, _ = DEVICES[device]
     w0 = [min(max(v, lo), hi) for v, lo, hi in zip(default, lower, upper, strict=True)]
     out = Path(out)
     if (out / "design.json").exists() and not (resume or force):
@@ -196,27 +197,21 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
 
 def _solve_start(device, model, w0, cost_name, speed, n_intervals, path: Path, nthread, stream,
                  max_iter: int = 2000) -> None:
-    """The fixed start: the default design's gait, from the built-in start (a symmetric
-    half cycle of the able-bodied model, mirrored into a full stride); it must converge,
+    """The fixed start: the default design's gait from the walking jobs' built-in
+    full-stride start (:func:`mjgait.studies.walking.full_stride_start`); it must converge,
     so it has the solver's full iteration budget whatever the evaluations' ``max_iter``."""
-    from ..model import load_gait  # noqa: PLC0415
-    from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS  # noqa: PLC0415
-    from ..walking import full_stride_guess  # noqa: PLC0415
     from ..weights import resolve_weights  # noqa: PLC0415
-    from .walking import WalkingJob, predict  # noqa: PLC0415
+    from .walking import WalkingJob, full_stride_start  # noqa: PLC0415
 
     print(f"start: {cost_name} with the default {device} {w0} (built-in guess)", file=stream, flush=True)
-    half_dir = path.parent.parent / "start_half_cycle"
-    if not (half_dir / "solution.npz").exists():
-        predict(WalkingJob(out=half_dir, speed=speed, n_intervals=max(8, (n_intervals + 1) // 2), nthread=nthread,
-                           max_iter=max_iter, print_every=0, force=True), "J11")
-    half = Solution.load(half_dir / "solution.npz")
+    job = WalkingJob(out=path.parent, speed=speed, n_intervals=n_intervals, variant=DEVICES[device][3], stride="full",
+                     nthread=nthread, max_iter=max_iter, print_every=0)
     values, _ = resolve_weights(cost_name, "compliant", None)
-    prob = walking_problem(model, make_cost(cost_name, values or None), speed=speed, n_intervals=n_intervals,
-                           symmetric=False, name=f"{cost_name}, default {device}")
-    guess = full_stride_guess(half, load_gait(edits=GAIT_VARIANTS[DEFAULT_GAIT_VARIANT]), model)
-    sol = solve(prob, guess.resampled(n_intervals), nthread=nthread, print_every=0, options={"max_iter": max_iter},
-                meta={device: list(w0)})
+    cost = make_cost(cost_name, values or None)
+    guess = full_stride_start(job, model, cost_name, cost, {}, stream)
+    prob = walking_problem(model, cost, speed=speed, n_intervals=n_intervals, symmetric=False,
+                           name=f"{cost_name}, default {device}")
+    sol = solve(prob, guess, nthread=nthread, print_every=0, options={"max_iter": max_iter}, meta={device: list(w0)})
     if not sol.success:
         raise ConfigError(f"the design's start ({cost_name}, default {device}) did not converge: {sol.message}")
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -231,10 +231,10 @@ def _write_outputs(out: Path, job: WalkingJob, sol: Solution, model: Model, extr
         summary.update(quality(cycle, reference))
         summary["reference"] = str(job.reference)
         if job.full_stride:  # each leg on its own: an asymmetric gait's intact leg (amputee: left)
+            summary["E_kinematics_sd_r"], summary["E_grf_sd_r"] = summary["E_kinematics_sd"], summary["E_grf_sd"]
             both = reference if "knee_angle_l" in reference.mean else reference.with_left_from_right()
-            for side in ("r", "l"):
-                q = metrics.gait_quality(cycle, both, metrics.GROUP_SD, side=side)
-                summary[f"E_kinematics_sd_{side}"], summary[f"E_grf_sd_{side}"] = q["E_kinematics_sd"], q["E_grf_sd"]
+            q = metrics.gait_quality(cycle, both, metrics.GROUP_SD, side="l")
+            summary["E_kinematics_sd_l"], summary["E_grf_sd_l"] = q["E_kinematics_sd"], q["E_grf_sd"]
     sol.meta.update({"speed_m_s": job.speed, "model_variant": job.variant, "actuators": list(model.actuator_names)})
     sol.save(out / "solution.npz")
     acts = {k: v for k, v in cycle.mean.items() if k.startswith(("act_", "fibre_"))}
@@ -300,7 +300,7 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
     return guess.resampled(job.n_intervals)
 
 
-def _full_stride_cold_guess(job: WalkingJob, model: Model, cost_name: str, cost, extra: dict, stream) -> Guess:
+def full_stride_start(job: WalkingJob, model: Model, cost_name: str, cost, extra: dict, stream) -> Guess:
     """The built-in start of a full stride: the symmetric half cycle (of the variant's
     symmetric base for an asymmetric variant, with J11 and that base's default weights,
     since its cost may need what the base lacks), solved cold on half the intervals, then
@@ -356,7 +356,7 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
         extra["guess"] = str(job.guess)
         warm = bool(guess.multipliers) or not job.full_stride  # a mirrored half cycle starts cold
     elif job.full_stride:
-        guess, warm = _full_stride_cold_guess(job, model, cost_name, cost, extra, stream), False
+        guess, warm = full_stride_start(job, model, cost_name, cost, extra, stream), False
     else:
         guess = _cold_guess(job, model, cost, extra, stream)
     prob = job.problem(model, cost, name=f"predictive {cost_name.upper()}")
