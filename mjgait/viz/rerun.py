@@ -267,10 +267,15 @@ def _grpc_url(address: str) -> str:
                       "(HOST:PORT, PORT or rerun+http://HOST:PORT/proxy)")
 
 
+def _is_walker(model: Model | None) -> bool:
+    """Whether the 3-D view shows a walker (None: not known yet, assumed)."""
+    return model is None or "pelvis_tx" in model.joint_names
+
+
 def _eye(model: Model | None) -> dict:
     """The 3-D view's camera: a side view following the pelvis for a walking model; for
     another model (the arm), a side view framing its bodies at the reference pose."""
-    if model is None or "pelvis_tx" in model.joint_names:
+    if _is_walker(model):
         return {"position": [0.5, -3.6, 1.1], "look_target": [0.5, 0.0, 0.9], "tracking_entity": "world/bodies/pelvis"}
     data = mujoco.MjData(model.mj)
     mujoco.mj_kinematics(model.mj, data)
@@ -430,7 +435,7 @@ class RerunLogger:
             self._feet = _feet(model)
             self._tendons = _muscle_tendons(model) if self.muscles else {}
             self._log_geometry(model)
-            if self._blueprint_for_model and _eye(model) != _eye(None):  # not a walker: frame it instead
+            if self._blueprint_for_model and not _is_walker(model):  # the camera frames it instead
                 self._stream.send_blueprint(default_blueprint(model, self._bilevel))
         elif model is not self.model and (model.mj.nbody != self.model.mj.nbody or model.nx != self.model.nx
                                           or model.nu != self.model.nu):
@@ -621,7 +626,7 @@ class RerunLogger:
         model = self.model
         if sol.X.shape[1] != model.nx or tuple(sol.columns[:model.nx]) != model.state_labels:
             return  # a lower level of another model: nothing to draw it on
-        span = Stride.from_solution(sol, _ctrl_mirror(model) if sol.mirror_columns is not None else None).percent_grid()
+        span = Stride.of(sol, model).percent_grid()  # bilevel lower levels walk
         frames = self._log_world(span, generation, with_time=False, step=GENERATION)
         self._log_curves(span, frames)
         self._stream.log("solution/summary", rr.TextDocument(
