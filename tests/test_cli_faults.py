@@ -125,6 +125,8 @@ CASES = {
                                 "400,1500"], "lower < upper"),
     "design stiffness negative": (["design", "prosthesis", "--out", "{out}", "--lower=-5,100"], "--lower"),
     "design stiffness nan": (["design", "prosthesis", "--out", "{out}", "--upper", "nan,1500"], "--upper"),
+    "design threads -1": (["design", "prosthesis", "--out", "{out}", "--threads=-1"], "--threads"),
+    "design resume and force": (["design", "exo", "--out", "{out}", "--resume", "--force"], "--resume"),
     "experimental cost without parameters": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}",
                                               "--cost", "J2"], "no parameters"),
     "experimental start count for J4": (["bilevel", "experimental", "--out", "{out}", "--reference", "{binary}",

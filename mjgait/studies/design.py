@@ -161,6 +161,11 @@ def design(device: str, out: Path, *, objective: str = "metabolic", n_intervals:
     n_intervals = config.integer("--intervals", n_intervals or (30 if device == "prosthesis" else 50), minimum=8)
     config.integer("--popsize", popsize, minimum=2)
     config.integer("--generations", maxiter, minimum=1)
+    config.integer("--seed", seed, minimum=0)
+    config.integer("--sweep", sweep_points, minimum=0)
+    config.threads("--threads", nthread)
+    if resume and force:
+        raise ConfigError("--resume and --force contradict each other; give one")
     build, cost_name, speed, _ = DEVICES[device]
     w0 = [min(max(v, lo), hi) for v, lo, hi in zip(default, lower, upper, strict=True)]
     out = Path(out)
