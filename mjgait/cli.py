@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -185,7 +186,8 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
                                    bounds=_bounds(args, experimental=True), callback=logger and logger.log_generation,
                                    **({"start_weights": args.start_weights} if args.start_weights else {}),
                                    **({"tolx": args.tolx} if args.tolx is not None else {}),
-                                   **({"tolfun": args.tolfun} if args.tolfun is not None else {}))
+                                   **({"tolfun": args.tolfun} if args.tolfun is not None else {}),
+                                   command=args.command_line)
     print(f"w = {[round(v, 4) for v in summary['w']]}, e = {summary['e']:.4g}; comparisons: "
           f"{summary['comparisons']}")
     return 0 if summary["success"] else 1
@@ -567,6 +569,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.command_line = shlex.join(["mjgait", *(sys.argv[1:] if argv is None else argv)])
     try:
         return int(args.func(args))
     except BrokenPipeError:  # output piped into e.g. `head`: not an error

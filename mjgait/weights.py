@@ -4,8 +4,14 @@ An identified-weights file is JSON (``mjgait/data/weights/<cost>_<variant>.json`
 package's own) with::
 
     {"format": 1, "cost": "J11", "model_variant": "compliant", "weights": [...],
-     "data_file": "...", "sd_policy": "group_sd", "e": ..., "E_kinematics_sd": ...,
-     "E_grf_sd": ..., "environment": {...}, "command": "mjgait bilevel experimental ..."}
+     "parameters": [...], "data_file": "...", "sd_policy": "group_sd",
+     "e": ..., "E_kinematics_sd": ..., "E_grf_sd": ..., (and their "_data_sd" twins)
+     "identification": {"status": ..., "converged": bool, ...},
+     "environment": {...}, "command": "mjgait bilevel experimental ..."}
+
+:func:`make_record` builds one (``mjgait bilevel experimental`` writes ``weights.json`` in
+its folder); ``converged`` false marks weights taken from a search that has not yet met
+its own stop criteria, and the status line says so wherever the file is used.
 
 :func:`resolve_weights` turns what a user asks for (``None`` = the default, ``"seed"``,
 a file, or numbers) into the cost's parameter vector and says where it came from.  The
@@ -61,6 +67,32 @@ def read_weights_file(path: str | Path, cost: str, variant: str) -> tuple[tuple[
     return tuple(float(v) for v in w), data
 
 
+def make_record(cost: str, variant: str, weights: Sequence[float], *, data_file: str, sd_policy: str,
+                quality: dict, identification: dict, command: str, environment: dict) -> dict:
+    """An identified-weights file's content.  ``quality``: the e and E (both SD conventions)
+    of a solve with these weights; ``identification``: the search's status, with at least
+    ``converged`` (bool)."""
+    spec = cost_spec(cost)
+    spec.make(list(weights))  # the count and the values
+    if not isinstance(identification.get("converged"), bool):
+        raise ConfigError("identification must say whether the search converged")
+    keys = ("e", "E_kinematics_sd", "E_grf_sd", "e_data_sd", "E_kinematics_sd_data_sd", "E_grf_sd_data_sd")
+    return {"format": FORMAT, "cost": spec.name, "model_variant": variant,
+            "weights": [float(v) for v in weights], "parameters": list(spec.parameters),
+            "data_file": Path(data_file).name, "sd_policy": sd_policy,
+            **{k: quality.get(k) for k in keys}, "identification": dict(identification),
+            "environment": dict(environment), "command": command}
+
+
+def write_weights_file(path: str | Path, record: dict) -> Path:
+    """Write ``record`` (from :func:`make_record`) and read it back as a user would."""
+    from .io import write_json  # noqa: PLC0415
+
+    path = write_json(path, record)
+    read_weights_file(path, record["cost"], record["model_variant"])
+    return path
+
+
 def resolve_weights(cost: str, variant: str, given: str | Sequence[float] | None = None
                     ) -> tuple[tuple[float, ...], str]:
     """(parameters, source) for ``cost`` on ``variant``: ``given`` None (the default),
@@ -69,7 +101,9 @@ def resolve_weights(cost: str, variant: str, given: str | Sequence[float] | None
     if given is None:
         packaged = packaged_file(spec.name, variant)
         if packaged.is_file():
-            return read_weights_file(packaged, spec.name, variant)[0], f"identified ({packaged.name})"
+            w, data = read_weights_file(packaged, spec.name, variant)
+            converged = data.get("identification", {}).get("converged", True)
+            return w, f"identified ({packaged.name}{'' if converged else ', search not yet converged'})"
         return tuple(spec.default), "seed"
     if isinstance(given, str):
         if given.lower() == SEED:

@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
 from mjgait.cli import main
 from mjgait.costs import SEED_J11_WEIGHTS
 from mjgait.errors import ConfigError
-from mjgait.weights import FORMAT, packaged_file, read_weights_file, resolve_weights
+from mjgait.studies.identify import run_weights
+from mjgait.weights import (
+    FORMAT,
+    make_record,
+    packaged_file,
+    read_weights_file,
+    resolve_weights,
+    write_weights_file,
+)
 
 
 def _file(tmp_path, **changes):
@@ -66,3 +75,70 @@ def test_an_unreadable_file_is_refused(tmp_path):
         read_weights_file(path, "J11", "compliant")
     with pytest.raises(ConfigError, match="not found"):
         read_weights_file(tmp_path / "none.json", "J11", "compliant")
+
+
+def test_the_packaged_file_says_where_its_weights_come_from():
+    path = packaged_file("J11", "compliant")
+    if not path.is_file():
+        pytest.skip("no identified J11 weights are shipped for the compliant model")
+    w, data = read_weights_file(path, "J11", "compliant")
+    assert data["data_file"].endswith(".csv") and data["sd_policy"] == "group_sd"
+    assert data["parameters"] == ["w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z"]
+    for key in ("e", "E_kinematics_sd", "E_grf_sd", "e_data_sd", "E_kinematics_sd_data_sd", "E_grf_sd_data_sd"):
+        assert math.isfinite(data[key]) and data[key] > 0, key
+    assert data["E_kinematics_sd_data_sd"] > data["E_kinematics_sd"]  # the data's own SDs are the smaller ones
+    assert isinstance(data["identification"]["converged"], bool) and data["identification"]["status"]
+    assert data["command"].startswith("mjgait bilevel experimental") and data["environment"]["mujoco"]
+    source = resolve_weights("J11", "compliant")[1]
+    assert source.startswith(f"identified ({path.name}")
+    assert ("not yet converged" in source) == (not data["identification"]["converged"])
+
+
+def _run_folder(tmp_path, finished: bool):
+    """An identification run's folder as `mjgait bilevel experimental` leaves it."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "lower_level.json").write_text(json.dumps({"variant": "compliant", "sd_policy": "group_sd",
+                                                      "n_intervals": 25, "speed": 1.3}))
+    rows = [{"generation": 1, "index": 0, "w": [1.0, 2.0, 3.0, 4.0], "e": 2.0, "success": True},
+            {"generation": 2, "index": 1, "w": [5.0, 6.0, 7.0, 8.0], "e": 1.5, "success": True},
+            {"generation": 2, "index": 2, "w": [9.0, 9.0, 9.0, 9.0], "e": 0.1, "success": False}]
+    (run / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (run / "progress.log").write_text(
+        "start: 4 weights\ngen    1  best_e 2.0e+00  sigma 2.0e+00  evals     8  fails    0  elapsed 1 s\n"
+        "gen    2  best_e 1.5e+00  sigma 1.2e+00  evals    16  fails    1  elapsed 2 s\n")
+    if finished:
+        (run / "summary.json").write_text(json.dumps({
+            "w": [5.5, 6.5, 7.5, 8.5], "e": 1.4, "success": True, "message": "tolx", "estimate": "distribution mean",
+            "generations": 2, "evaluations": 16, "wall_s": 2.0}))
+    return run
+
+
+CHECK = {"e": 1.4, "E_kinematics_sd": 0.9, "E_grf_sd": 0.7, "e_data_sd": 9.0, "E_kinematics_sd_data_sd": 3.0,
+         "E_grf_sd_data_sd": 1.3, "reference": "/some/where/data.csv"}
+
+
+def test_a_run_in_progress_exports_its_best_evaluation_marked_not_converged(tmp_path):
+    run = _run_folder(tmp_path, finished=False)
+    record = run_weights(run, {**CHECK, "weights": [5.0, 6.0, 7.0, 8.0]}, "mjgait bilevel experimental ...")
+    assert record["weights"] == [5.0, 6.0, 7.0, 8.0]  # the best successful one, not the failed e = 0.1
+    ident = record["identification"]
+    assert ident["converged"] is False and ident["generations"] == 2 and ident["sigma"] == 1.2
+    assert ident["best_generation"] == 2 and ident["e_search"] == 1.5 and ident["evaluations"] == 3
+    assert record["data_file"] == "data.csv" and record["E_grf_sd_data_sd"] == 1.3
+    path = write_weights_file(tmp_path / "w.json", record)
+    assert read_weights_file(path, "J11", "compliant")[0] == (5.0, 6.0, 7.0, 8.0)
+    with pytest.raises(ConfigError, match="check solve used weights"):
+        run_weights(run, {**CHECK, "weights": [1.0, 2.0, 3.0, 4.0]}, "x")
+
+
+def test_a_finished_run_exports_its_estimate(tmp_path):
+    run = _run_folder(tmp_path, finished=True)
+    record = run_weights(run, {**CHECK, "weights": [5.5, 6.5, 7.5, 8.5]}, "x")
+    assert record["weights"] == [5.5, 6.5, 7.5, 8.5]
+    assert record["identification"]["converged"] is True and record["identification"]["status"] == "tolx"
+    with pytest.raises(ConfigError, match="not an identification run"):
+        run_weights(tmp_path, CHECK, "x")
+    with pytest.raises(ConfigError, match="converged"):
+        make_record("J11", "compliant", [1, 2, 3, 4], data_file="d.csv", sd_policy="group_sd", quality=CHECK,
+                    identification={}, command="x", environment={})

@@ -26,6 +26,8 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
+import shlex
 import shutil
 import sys
 import time
@@ -450,7 +452,7 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
                      starts: str = EXPERIMENTAL_STARTS, tolx: float = EXPERIMENTAL_TOLX,
                      tolfun: float = EXPERIMENTAL_TOLFUN, scheduler: str | None = None, resume: bool = False,
-                     force: bool = False, stream=None, callback=None) -> dict:
+                     force: bool = False, stream=None, callback=None, command: str | None = None) -> dict:
     """Problem 3: fit a cost's parameters (J11's weights by default; any named cost with
     parameters, ``cost``, the seed's Table S-3 way) to measured gait; compare with
     tracking and J2.  ``start_weights``/``bounds`` None: :func:`experimental_defaults`.
@@ -458,6 +460,8 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
     The tracking solution is solved first: it is the reference start of ``starts``
     (``LOWER_LEVEL_STARTS``).  ``tolx`` (box units) and ``tolfun`` are CMA-ES's own stop
     criteria (the defaults suit e's lower-level noise; cma's 1e-11 would never be met).
+    The folder gets ``weights.json``, an identified-weights file (:func:`run_weights`;
+    ``command`` is recorded in it) usable as ``mjgait predict --weights``.
     """
     stream = stream or sys.stdout
     out = Path(out)
@@ -512,9 +516,65 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
     summary["comparisons"] = comparisons
     summary["environment"] = environment()
     write_json(out / "summary.json", summary)
+    if best is not None and best.success:
+        from ..weights import write_weights_file  # noqa: PLC0415
+
+        check = {**comparisons["bilevel"], "weights": summary["w"], "reference": str(reference)}
+        write_weights_file(out / "weights.json",
+                           run_weights(out, check, command or shlex.join(["python", *sys.argv])))
     _history_figure(out, res, None)
     _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol})
     return summary
+
+
+_GENERATION_LINE = re.compile(r"^gen\s+(\d+)\s+best_e\s+(\S+)\s+sigma\s+(\S+)\s+evals\s+(\d+)")
+
+
+def run_weights(out: Path, check: dict, command: str) -> dict:
+    """The identified-weights record (:func:`mjgait.weights.make_record`) of the
+    identification run in ``out``: its estimate once the run has finished (its
+    ``summary.json``), else its best successful evaluation so far (``evaluations.jsonl``),
+    marked not converged with the generation and step size reached (``progress.log``).
+    ``check`` is the summary of a solve with those weights (``mjgait predict``'s
+    ``summary.json``, or the run's own comparison): its ``weights`` must be the record's,
+    its e and E go into the record, its ``reference`` names the data file."""
+    from ..weights import make_record  # noqa: PLC0415
+
+    out = Path(out)
+    try:
+        lower = json.loads((out / LOWER_LEVEL).read_text())
+    except (OSError, json.JSONDecodeError):
+        raise ConfigError(f"{out} is not an identification run (no readable {LOWER_LEVEL})") from None
+    cost = lower.get("cost", "J11")
+    summary_path = out / "summary.json"
+    if summary_path.is_file():
+        summary = json.loads(summary_path.read_text())
+        w = summary["w"]
+        ident = {"converged": bool(summary["success"]), "status": summary["message"],
+                 "estimate": summary["estimate"], "generations": summary["generations"],
+                 "evaluations": summary["evaluations"], "e_search": summary["e"], "wall_s": summary["wall_s"],
+                 "weights_at_bounds": summary.get("weights_at_bounds", {})}
+    else:
+        rows = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines() if line.strip()]
+        done = [r for r in rows if r["success"] and r["e"] is not None]
+        if not done:
+            raise ConfigError(f"{out}: no successful evaluation yet")
+        best = min(done, key=lambda r: r["e"])
+        w = best["w"]
+        gens = [m for m in map(_GENERATION_LINE.match, (out / "progress.log").read_text().splitlines()) if m]
+        last = gens[-1] if gens else None
+        ident = {"converged": False,
+                 "status": "search in progress: best evaluation so far, CMA-ES has not met its stop criteria",
+                 "estimate": "best evaluation", "best_generation": best["generation"],
+                 "generations": int(last.group(1)) if last else None,
+                 "sigma": float(last.group(3)) if last else None,
+                 "evaluations": len(rows), "e_search": best["e"]}
+    if len(check.get("weights", [])) != len(w) or not np.allclose(check["weights"], w, rtol=1e-9, atol=0):
+        raise ConfigError(f"the check solve used weights {check.get('weights')}, not the run's {list(w)}")
+    return make_record(cost, lower["variant"], w, data_file=check["reference"], sd_policy=lower["sd_policy"],
+                       quality=check, identification={**ident, "n_intervals": lower["n_intervals"],
+                                                      "speed": lower["speed"]},
+                       command=command, environment=environment())
 
 
 def _check_starts(starts: str) -> None:
@@ -585,9 +645,12 @@ def _warn_bounds(summary: dict, lower, upper, stream) -> None:
 def _compare(sol: Solution, model, reference: Path) -> dict:
     ref = read_gait_csv(reference, body_weight_n=model.weight)
     cyc = stride_cycle(sol, model, muscles=False)
-    q = metrics.gait_quality(cyc, ref, metrics.GROUP_SD)
-    return {"success": sol.success, "e": metrics.gait_error(cyc, ref, metrics.GROUP_SD),
-            "E_kinematics_sd": q["E_kinematics_sd"], "E_grf_sd": q["E_grf_sd"]}
+    out = {"success": sol.success}
+    for policy, tail in ((metrics.GROUP_SD, ""), (metrics.DATA_SD, "_data_sd")):
+        q = metrics.gait_quality(cyc, ref, policy)
+        out.update({f"e{tail}": metrics.gait_error(cyc, ref, policy), f"E_kinematics_sd{tail}": q["E_kinematics_sd"],
+                    f"E_grf_sd{tail}": q["E_grf_sd"]})
+    return out
 
 
 def _history_figure(out: Path, res, true_weights) -> None:
