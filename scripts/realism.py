@@ -1,15 +1,17 @@
 """Judge predicted gaits as a biomechanist would: landmarks against measured gait.
 
 For each model variant and mesh, solves `mjgait predict` (J11, 1.3 m/s, the built-in
-guess) and reports the right leg's landmarks beside the data's: knee flexion at heel
+guess; the variant's default weights, or the seed's for an entry written ``VARIANT:seed``)
+and reports the right leg's landmarks beside the data's: knee flexion at heel
 strike, loading-response knee peak, swing knee peak, hip range and peak extension,
 push-off plantarflexion, the vertical GRF's two peaks and valley, stance %, stride
 frequency and gross cost of transport (humans at 1.3 m/s: 0.92 +- 0.04 Hz and
 3.4 +- 0.4 J/m/kg, SCIENCE.md), E against the data, and how far apart the meshes' answers
-are (RMS over the stride per joint angle).  Writes realism.json and realism.md.
+are (RMS over the stride per joint angle), and which of the targets below each
+default-weights solve meets.  Writes realism.json and realism.md.
 
     python scripts/realism.py --reference ../shared/data/falisse2019_subject1_gait_cycle.csv \
-        --out results/realism [--variants compliant,rigid] [--intervals 25,50] [--docs docs/realism.md]
+        --out results/realism [--variants compliant,compliant:seed] [--intervals 25,50] [--docs docs/realism.md]
 """
 
 from __future__ import annotations
@@ -45,6 +47,39 @@ LANDMARKS = (  # (key in gait_measures, label, unit)
     ("stride_frequency_hz", "stride frequency", "Hz"),
 )
 ANGLES = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+# Targets for the default model and weights (issue 18): (label, key, test on (value, data value))
+WITHIN_DEG = 5.0
+TARGETS = (
+    ("E kinematics <= 1.0 SD (group)", "E_kinematics_sd", lambda v, d: v <= 1.0),
+    ("E GRF <= 1.0 SD (group)", "E_grf_sd", lambda v, d: v <= 1.0),
+    *((f"{label} within {WITHIN_DEG:g} deg of the data", key, lambda v, d: abs(v - d) <= WITHIN_DEG)
+      for key, label, _ in LANDMARKS[:4]),
+    ("gross cost of transport 3.0-3.8 J/m/kg", "cot_gross", lambda v, d: 3.0 <= v <= 3.8),
+    ("stride frequency 0.85-0.98 Hz", "stride_frequency_hz", lambda v, d: 0.85 <= v <= 0.98),
+)
+
+
+def _entry(spec: str) -> tuple[str, str | None]:
+    """'compliant' -> (compliant, default weights); 'compliant:seed' -> (compliant, 'seed')."""
+    variant, _, weights = spec.partition(":")
+    config.choice("--variants", variant, tuple(GAIT_VARIANTS))
+    if weights not in ("", "seed"):
+        raise SystemExit(f"--variants: {spec!r}: after ':' only 'seed' is understood")
+    return variant, weights or None
+
+
+def targets(report: dict) -> dict:
+    """name -> {target label: (value, met)} for every solve with its variant's default weights."""
+    out = {}
+    for name, res in report["results"].items():
+        if res.get("weights") == "seed":
+            continue
+        row, data = report["rows"][name], report["rows"]["data"]
+        out[name] = {}
+        for label, key, test in TARGETS:
+            v = res[key] if key in res else row[key]
+            out[name][label] = (v, bool(test(v, data.get(key))))
+    return out
 
 
 def _fmt(v) -> str:
@@ -57,14 +92,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reference", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--variants", default="compliant,rigid")
+    p.add_argument("--variants", default="compliant,compliant:seed",
+                   help="comma-separated VARIANT or VARIANT:seed (the seed's weights)")
     p.add_argument("--intervals", default="25,50")
     p.add_argument("--docs", type=Path, default=None, help="Markdown file whose 'realism' section is replaced")
     p.add_argument("--reuse", action="store_true", help="read the solves already in --out instead of solving again")
     args = p.parse_args(argv)
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    for v in variants:
-        config.choice("--variants", v, tuple(GAIT_VARIANTS))
+    entries = {v: _entry(v) for v in variants}
     meshes = [config.integer("--intervals", int(n), minimum=4) for n in args.intervals.split(",")]
     config.reference_file("--reference", args.reference)
     model = load_gait()
@@ -75,18 +110,21 @@ def main(argv=None) -> int:
     for variant in variants:
         for n in meshes:
             name = f"{variant} {n}"
-            job = WalkingJob(out=args.out / f"{variant}_{n}", n_intervals=n, variant=variant,
+            model_variant, weights = entries[variant]
+            job = WalkingJob(out=args.out / f"{variant.replace(':', '_')}_{n}", n_intervals=n, variant=model_variant,
                              reference=args.reference, print_every=0, force=True)
             if args.reuse and (job.out / "summary.json").is_file():
                 summ = json.loads((job.out / "summary.json").read_text())
             else:
                 print(f"{name}: predicting", flush=True)
-                _, summ = predict(job, "J11")
+                _, summ = predict(job, "J11", weights)
             rows[name] = summ["gait"]
             results[name] = {"success": summ["success"], "iterations": summ["iterations"],
                              "wall_total_s": summ["wall_total_s"], "J": summ["cost"]["total"],
                              "E_kinematics_sd": summ["E_kinematics_sd"], "E_grf_sd": summ["E_grf_sd"],
-                             "cot_gross": summ["gait"]["cost_of_transport_gross_j_per_m_kg"]}
+                             "cot_gross": summ["gait"]["cost_of_transport_gross_j_per_m_kg"],
+                             "weights": weights or "default", "weights_source": summ["weights_source"],
+                             "J11_weights": summ["weights"]}
             cycles[name] = read_gait_csv(job.out / "gait_cycle.csv", body_weight_n=model.weight)
             print(f"  {json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in results[name].items()})}")
     mesh_rms = {}
@@ -99,6 +137,7 @@ def main(argv=None) -> int:
     report = {"rows": rows, "results": results, "mesh_rms_deg": mesh_rms, "reference": str(args.reference),
               "human": {"stride_frequency_hz": HUMAN_STRIDE_FREQUENCY_HZ, "cot_gross_j_per_m_kg": HUMAN_COT_J_PER_M_KG},
               "environment": environment()}
+    report["targets"] = targets(report)
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "realism.json", report)
     text = markdown(report)
@@ -131,8 +170,21 @@ def markdown(report: dict) -> str:
               "| pair | hip | knee | ankle |", "|---|---|---|---|"]
     for pair, rms in report["mesh_rms_deg"].items():
         lines.append(f"| {pair} | " + " | ".join(f"{rms[k]:.2f}" for k in ANGLES) + " |")
+    if report.get("targets"):
+        tnames = list(report["targets"])
+        lines += ["", "Targets (issue 18) for the default weights:", "",
+                  "| target | " + " | ".join(tnames) + " |", "|" + "---|" * (len(tnames) + 1)]
+        for label, _, _ in TARGETS:
+            cells = []
+            for n in tnames:
+                v, met = report["targets"][n][label]
+                cells.append(f"{_fmt(v)} {'met' if met else '**missed**'}")
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
     env = report["environment"]
-    lines += ["", f"J11 with the seed's weights at 1.3 m/s from the built-in guess; data: "
+    by_entry = {n.rsplit(" ", 1)[0]: r for n, r in report["results"].items()}  # one per variant entry
+    sources = "; ".join(f"{entry}: {r['weights_source']} {[round(w, 1) for w in r['J11_weights']]}"
+                        for entry, r in by_entry.items())
+    lines += ["", f"J11 at 1.3 m/s from the built-in guess; weights — {sources}; data: "
               f"{Path(report['reference']).name}; mujoco {env.get('mujoco')}, numpy {env.get('numpy')}. "
               "Written by `scripts/realism.py`."]
     return "\n".join(lines) + "\n"
