@@ -2,19 +2,20 @@
 
 An ideal plantarflexion torque (limit 1 or 2 N·m/kg) on one ankle or both, plus 0.83 kg
 of device mass per assisted ankle; full stride (asymmetric for one-sided devices), J11
-with the seed's weights, 1.3 m/s; the device torque is optimised with the gait at no
+with the model variant's default weights (:func:`mjgait.weights.resolve_weights`), 1.3 m/s; the device torque is optimised with the gait at no
 cost.  Reported: the net metabolic rate (Umberger 2003) and its reduction against the
 same problem without a device, and the optimal torque profiles.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from ..costs import SEED_J11_WEIGHTS, j11
+from ..costs import j11
 from ..errors import ConfigError
 from ..io import ResultFolder, atomic_write_text, write_json
 from ..model import load_gait
@@ -28,11 +29,13 @@ SEED_REDUCTION_PCT = {"uni-1": 16.0, "uni-2": 45.0, "bi-1": 21.0, "bi-2": 52.0}
 
 
 def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 1.3,
-        weights=SEED_J11_WEIGHTS, variant: str = DEFAULT_GAIT_VARIANT, max_iter: int = 1500,
+        weights=None, variant: str = DEFAULT_GAIT_VARIANT, max_iter: int = 1500,
         nthread: int | None = None, force: bool = False, stream=None) -> dict:
     """The no-device baseline and each case of ``cases`` into ``out``; writes
-    exoskeleton.json / .md and exo_torque.png; returns the rows by case."""
+    exoskeleton.json / .md and exo_torque.png; returns the rows by case.  ``weights``: J11's,
+    as ``mjgait predict --weights`` takes them (None: the variant's default)."""
     from .. import config  # noqa: PLC0415
+    from ..weights import resolve_weights  # noqa: PLC0415
 
     stream = stream or sys.stdout
     unknown = [c for c in cases if c not in CASES]
@@ -41,16 +44,17 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
     config.integer("--intervals", n_intervals, minimum=8, maximum=config.max_intervals(n_intervals * 12))
     config.integer("--max-iter", max_iter, minimum=0)
     config.threads("--threads", nthread)
-    config.numbers_list("--weights", weights, count=4, positive=True)
+    weights, weights_source = resolve_weights("J11", variant, weights)
     folder = ResultFolder(out, force=force, what="an exoskeleton study")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     base_model = load_gait(edits=GAIT_VARIANTS[variant])
     half_dir = out / "half_cycle"
-    if not (half_dir / "solution.npz").exists():
+    if not _solved_with(half_dir, list(weights)):  # a half cycle from an earlier run is reused only for these weights
         print("symmetric half cycle without device (built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=half_dir, speed=speed, variant=variant, nthread=nthread, print_every=0, force=True),
                 "J11", list(weights))
+    rows_meta = {"weights": list(weights), "weights_source": weights_source}
     half = Solution.load(half_dir / "solution.npz")
 
     def full_solve(model, guess, label):
@@ -83,9 +87,17 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
         write_json(staged / "exoskeleton.json", rows)
         atomic_write_text(staged / "exoskeleton.md", report(rows))
         write_json(staged / "summary.json", {"study": "exoskeleton", "n_intervals": n_intervals,
-                                             "weights": list(weights), "variant": variant,
+                                             **rows_meta, "variant": variant,
                                              "success": all(r["success"] for r in rows.values())})
     return rows
+
+
+def _solved_with(folder: Path, weights: list) -> bool:
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (folder / "solution.npz").exists() and summary.get("weights") == [float(w) for w in weights]
 
 
 def _row(sol: Solution, model, base_rate: float) -> dict:

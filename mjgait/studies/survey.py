@@ -1,7 +1,8 @@
 """Chapter 3: the cost-function survey — every cost of the seed with its optimised weights.
 
-For J1..J13 (weights of the seed's Table S-3, the defaults of mjgait.costs) and the
-tracking solution JT, solves predictive walking at 1.3 m/s from the built-in guess and
+For J1..J13 (each with its default parameters, :func:`mjgait.weights.resolve_weights`:
+those identified for the model variant where mjgait ships them, else the seed's Table
+S-3, the defaults of mjgait.costs) and the tracking solution JT, solves predictive walking at 1.3 m/s from the built-in guess and
 reports, beside the seed's Table S-2: kinematic and GRF errors against a measured gait
 (E, group-level SDs), the metabolic cost of transport (Umberger 2003, gross with 1.2 W/kg
 basal, and net) and the stride frequency.  Non-converged solves are marked.
@@ -55,7 +56,8 @@ def run(out: Path, reference: Path, *, costs=CASES, n_intervals: int = 25, nthre
                       "wall_s": summ.get("wall_total_s", sol.wall_s), "E_kinematics_sd": summ["E_kinematics_sd"],
                       "E_grf_sd": summ["E_grf_sd"], "cot_gross": g["cost_of_transport_gross_j_per_m_kg"],
                       "cot_net": g["cost_of_transport_net_j_per_m_kg"],
-                      "stride_frequency_hz": summ["stride_frequency_hz"], "seed": SEED_TABLE_S2.get(name)}
+                      "stride_frequency_hz": summ["stride_frequency_hz"], "seed": SEED_TABLE_S2.get(name),
+                      "parameters": "—" if name == "JT" else summ["weights_source"]}
         print(name, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in rows[name].items()},
               file=stream, flush=True)
     data = {"n_intervals": n_intervals, "reference": str(reference), "rows": rows,
@@ -71,12 +73,14 @@ def report(data: dict) -> str:
     """The survey's Markdown table beside the seed's Table S-2."""
     lines = [f"Chapter 3 cost survey, {data['n_intervals']} intervals, E against {Path(data['reference']).name} "
              "(group-level SDs).", "",
-             "| cost | converged | E kin (SD) | E GRF (SD) | CoT gross / net (J/m/kg) | stride f (Hz) "
-             "| seed: E kin, E GRF, CoT, f |", "|---|---|---|---|---|---|---|"]
+             "| cost | parameters | converged | E kin (SD) | E GRF (SD) | CoT gross / net (J/m/kg) | stride f (Hz) "
+             "| seed: E kin, E GRF, CoT, f |", "|---|---|---|---|---|---|---|---|"]
     for name, r in data["rows"].items():
         s = r["seed"]
         seed = ", ".join(f"{v:.2f}" for v in s) if s else "—"
-        lines.append(f"| {name} | {'yes' if r['success'] else 'NO'} | {r['E_kinematics_sd']:.2f} | "
+        params = r.get("parameters", "seed")
+        params = "seed (Table S-3)" if params == "seed" else params
+        lines.append(f"| {name} | {params} | {'yes' if r['success'] else 'NO'} | {r['E_kinematics_sd']:.2f} | "
                      f"{r['E_grf_sd']:.2f} | {r['cot_gross']:.2f} / {r['cot_net']:.2f} | "
                      f"{r['stride_frequency_hz']:.2f} | {seed} |")
     return "\n".join(lines) + "\n"
