@@ -188,8 +188,9 @@ def _bilevel_experimental(args: argparse.Namespace) -> int:
                                    **({"tolx": args.tolx} if args.tolx is not None else {}),
                                    **({"tolfun": args.tolfun} if args.tolfun is not None else {}),
                                    command=args.command_line)
-    print(f"w = {[round(v, 4) for v in summary['w']]}, e = {summary['e']:.4g}; comparisons: "
-          f"{summary['comparisons']}")
+    print(f"w = {[round(v, 4) for v in summary['w']]}, e = {summary['e']:.4g} "
+          f"({'converged' if summary['converged'] else 'search NOT converged'}: {summary['message']}); "
+          f"comparisons: {summary['comparisons']}; weights file: {Path(args.out) / 'weights.json'}")
     return 0 if summary["success"] else 1
 
 

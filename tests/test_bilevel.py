@@ -145,6 +145,7 @@ def test_log_quadratic_three_weights_and_warm_starts(tmp_path):
     res = optimize(log_quadratic, [0.01, 0.1, 1.0], [10.0, 100.0, 1000.0], tmp_path, seed=3, maxiter=300,
                    names=["act", "jerk", "stab"], warm_start="initial", callback=infos.append, verbose=False)
     np.testing.assert_allclose(res.w, W_STAR, rtol=1e-4)
+    assert res.converged and json.loads((tmp_path / "result.json").read_text())["converged"] is True
     assert [i.generation for i in infos] == list(range(1, res.generations + 1))
     assert (tmp_path / "evaluations.csv").read_text().startswith("generation,index,w_act,w_jerk,w_stab,")
     # Every call of a generation got the payload of the best evaluation of the earlier ones.
@@ -208,6 +209,7 @@ def test_restarts_double_the_population_and_report_the_best_run(tmp_path):
                    popsize=6, tolfun=1e-6, restarts=2, verbose=False)
     assert [r["popsize"] for r in res.runs] == [6, 12, 24]
     assert all("tolfun" in r["reason"] for r in res.runs)  # each run converged before maxiter
+    assert res.converged
     assert sorted({i.run for i in res.history}) == [0, 1, 2]
     assert res.generations == sum(r["generations"] for r in res.runs)
     assert res.evaluations == sum(r["popsize"] * r["generations"] for r in res.runs)
@@ -329,7 +331,7 @@ def test_resume_after_sigkill_mid_generation(tmp_path):
 
 def test_resume_with_larger_maxiter_continues(tmp_path):
     short = toy_run(tmp_path / "a", maxiter=4)
-    assert short.generations == 4 and "maxiter" in short.message
+    assert short.generations == 4 and "maxiter" in short.message and not short.converged  # the budget stopped it
     longer = toy_run(tmp_path / "a", maxiter=9, resume=True)
     ref = toy_run(tmp_path / "b", maxiter=9)
     assert longer.generations == 9 and trace(longer) == trace(ref)

@@ -109,7 +109,7 @@ def _run_folder(tmp_path, finished: bool):
         "gen    2  best_e 1.5e+00  sigma 1.2e+00  evals    16  fails    1  elapsed 2 s\n")
     if finished:
         (run / "summary.json").write_text(json.dumps({
-            "w": [5.5, 6.5, 7.5, 8.5], "e": 1.4, "success": True, "message": "tolx", "estimate": "distribution mean",
+            "w": [5.5, 6.5, 7.5, 8.5], "e": 1.4, "success": True, "converged": True, "message": "tolx=0.01", "estimate": "distribution mean",
             "generations": 2, "evaluations": 16, "wall_s": 2.0}))
     return run
 
@@ -136,7 +136,7 @@ def test_a_finished_run_exports_its_estimate(tmp_path):
     run = _run_folder(tmp_path, finished=True)
     record = run_weights(run, {**CHECK, "weights": [5.5, 6.5, 7.5, 8.5]}, "x")
     assert record["weights"] == [5.5, 6.5, 7.5, 8.5]
-    assert record["identification"]["converged"] is True and record["identification"]["status"] == "tolx"
+    assert record["identification"]["converged"] is True and record["identification"]["status"] == "tolx=0.01"
     with pytest.raises(ConfigError, match="not an identification run"):
         run_weights(tmp_path, CHECK, "x")
     with pytest.raises(ConfigError, match="converged"):

@@ -159,6 +159,8 @@ class BilevelResult:
 
     ``w``/``e`` are the best successful evaluation; ``success`` is False when no
     evaluation succeeded, and then ``w`` is the final mean of the search distribution.
+    ``converged``: the chosen run ended on CMA-ES's own stop criteria (tolx, tolfun, ...),
+    not on the generation budget or the stall rule.
     ``mean_w`` is that final mean (of run ``chosen_run``, the run with the lowest best e,
     when there were restarts) and ``mean_e``/``mean_success``/``mean_payload`` the lower
     level solved there (NaN/False/None when not evaluated).
@@ -183,6 +185,7 @@ class BilevelResult:
     mean_payload: Any = None
     runs: list[dict[str, Any]] = dataclasses.field(default_factory=list)  # one per CMA-ES run (restarts)
     chosen_run: int = 0  # the run mean_w comes from: the one with the lowest best e
+    converged: bool = False
 
 
 class _Randn:
@@ -385,6 +388,12 @@ def _ranked_values(zs: list[np.ndarray], ws: list[np.ndarray], evals: list[Evalu
 
 
 # ---------------------------------------------------------------------- the loop
+def _converged(reason: str) -> bool:
+    """A run's stop ``reason`` is one of CMA-ES's own criteria, not the generation budget
+    (:func:`_stop_message`) or the stall rule (:meth:`RestartPolicy.stall_reason`)."""
+    return bool(reason) and not reason.startswith(("maxiter", "stalled"))
+
+
 def _stop_message(es: cma.CMAEvolutionStrategy, generation: int, maxiter: int, any_success: bool) -> str:
     """Why the current CMA-ES run ends now ('' to go on).  Called exactly once per
     generation: es.stop() has side effects (it counts flat-fitness generations), so resume
@@ -671,9 +680,11 @@ class Search:
                    "best_w": None if r["best"] is None else r["best"].w.tolist(), "mean_w": r["mean_w"].tolist()}
                   for r in runs],
             chosen_run=int(chosen["run"]),
+            converged=best is not None and _converged(chosen["reason"]),
         )
         summary = {"w": result.w.tolist(), "names": self.settings["names"], "e": _json_float(result.e),
-                   "success": result.success, "message": result.message, "generations": result.generations,
+                   "success": result.success, "converged": result.converged, "message": result.message,
+                   "generations": result.generations,
                    "evaluations": result.evaluations, "failures": result.failures, "wall_s": result.wall_s,
                    "seed": result.seed, "mean_w": result.mean_w.tolist(), "mean_e": _json_float(result.mean_e),
                    "mean_success": result.mean_success, "chosen_run": result.chosen_run,

@@ -499,7 +499,8 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
                "tolx": tolx, "tolfun": tolfun, "n_intervals": n_intervals, "variant": variant,
                "lower_level_starts": starts,
                "generations": res.generations, "evaluations": res.evaluations, "failures": res.failures,
-               "wall_s": res.wall_s, "success": res.success, "message": res.message, "reference": str(reference),
+               "wall_s": res.wall_s, "success": res.success, "converged": res.converged, "message": res.message,
+               "reference": str(reference),
                "bounds": [list(lower), list(upper)]}
     _warn_bounds(summary, lower, upper, stream)
     # comparisons of Figure 2.4-2.6: the identified gait, a tracking solution, effort only (J2)
@@ -550,7 +551,7 @@ def run_weights(out: Path, check: dict, command: str) -> dict:
     if summary_path.is_file():
         summary = json.loads(summary_path.read_text())
         w = summary["w"]
-        ident = {"converged": bool(summary["success"]), "status": summary["message"],
+        ident = {"converged": bool(summary.get("converged", False)), "status": summary["message"],
                  "estimate": summary["estimate"], "generations": summary["generations"],
                  "evaluations": summary["evaluations"], "e_search": summary["e"], "wall_s": summary["wall_s"],
                  "weights_at_bounds": summary.get("weights_at_bounds", {})}
