@@ -29,14 +29,21 @@ def main(argv=None) -> int:
     p.add_argument("--check", type=Path, required=True, help="folder of a predict solve with the run's weights")
     p.add_argument("--out", type=Path, required=True, help="the weights file to write")
     p.add_argument("--command", required=True, help="the command that produced the run")
+    p.add_argument("--evaluation", default=None, metavar="GEN:INDEX",
+                   help="export this evaluation instead of the best (evaluations.csv's generation and index)")
+    p.add_argument("--selection", default=None, help="why that evaluation (recorded in the file)")
     args = p.parse_args(argv)
     try:
         check = json.loads((args.check / "summary.json").read_text())
         if not check.get("success"):
             raise MjgaitError(f"the check solve in {args.check} did not converge")
-        record = run_weights(args.run, check, args.command)
+        evaluation = None
+        if args.evaluation is not None:
+            gen, _, index = args.evaluation.partition(":")
+            evaluation = (int(gen), int(index))
+        record = run_weights(args.run, check, args.command, evaluation, args.selection)
         write_weights_file(args.out, record)
-    except (OSError, json.JSONDecodeError, MjgaitError) as exc:
+    except (OSError, ValueError, MjgaitError) as exc:
         print(f"export_weights: {exc}", file=sys.stderr)
         return 2
     ident = record["identification"]

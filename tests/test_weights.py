@@ -130,6 +130,11 @@ def test_a_run_in_progress_exports_its_best_evaluation_marked_not_converged(tmp_
     assert read_weights_file(path, "J11", "compliant")[0] == (5.0, 6.0, 7.0, 8.0)
     with pytest.raises(ConfigError, match="check solve used weights"):
         run_weights(run, {**CHECK, "weights": [1.0, 2.0, 3.0, 4.0]}, "x")
+    chosen = run_weights(run, {**CHECK, "weights": [1.0, 2.0, 3.0, 4.0]}, "x", (1, 0), "lowest e from the built-in start")
+    assert chosen["weights"] == [1.0, 2.0, 3.0, 4.0] and chosen["identification"]["rank_in_search"] == 2
+    assert chosen["identification"]["selection"] == "lowest e from the built-in start"
+    with pytest.raises(ConfigError, match="no successful evaluation 2:2"):  # that one failed
+        run_weights(run, CHECK, "x", (2, 2))
 
 
 def test_a_finished_run_exports_its_estimate(tmp_path):

@@ -531,14 +531,17 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
 _GENERATION_LINE = re.compile(r"^gen\s+(\d+)\s+best_e\s+(\S+)\s+sigma\s+(\S+)\s+evals\s+(\d+)")
 
 
-def run_weights(out: Path, check: dict, command: str) -> dict:
+def run_weights(out: Path, check: dict, command: str, evaluation: tuple[int, int] | None = None,
+                selection: str | None = None) -> dict:
     """The identified-weights record (:func:`mjgait.weights.make_record`) of the
     identification run in ``out``: its estimate once the run has finished (its
     ``summary.json``), else its best successful evaluation so far (``evaluations.jsonl``),
     marked not converged with the generation and step size reached (``progress.log``).
     ``check`` is the summary of a solve with those weights (``mjgait predict``'s
     ``summary.json``, or the run's own comparison): its ``weights`` must be the record's,
-    its e and E go into the record, its ``reference`` names the data file."""
+    its e and E go into the record, its ``reference`` names the data file.  ``evaluation``
+    (generation, index) exports that evaluation of the run instead, with ``selection``
+    saying why it was chosen."""
     from ..weights import make_record  # noqa: PLC0415
 
     out = Path(out)
@@ -548,7 +551,7 @@ def run_weights(out: Path, check: dict, command: str) -> dict:
         raise ConfigError(f"{out} is not an identification run (no readable {LOWER_LEVEL})") from None
     cost = lower.get("cost", "J11")
     summary_path = out / "summary.json"
-    if summary_path.is_file():
+    if summary_path.is_file() and evaluation is None:
         summary = json.loads(summary_path.read_text())
         w = summary["w"]
         ident = {"converged": bool(summary.get("converged", False)), "status": summary["message"],
@@ -560,16 +563,28 @@ def run_weights(out: Path, check: dict, command: str) -> dict:
         done = [r for r in rows if r["success"] and r["e"] is not None]
         if not done:
             raise ConfigError(f"{out}: no successful evaluation yet")
-        best = min(done, key=lambda r: r["e"])
+        if evaluation is None:
+            best = min(done, key=lambda r: r["e"])
+        else:
+            picked = [r for r in done if (r["generation"], r["index"]) == tuple(evaluation)]
+            if not picked:
+                raise ConfigError(f"{out}: no successful evaluation {evaluation[0]}:{evaluation[1]} (generation:index)")
+            best = picked[0]
         w = best["w"]
         gens = [m for m in map(_GENERATION_LINE.match, (out / "progress.log").read_text().splitlines()) if m]
         last = gens[-1] if gens else None
+        finished = summary_path.is_file()
         ident = {"converged": False,
-                 "status": "search in progress: best evaluation so far, CMA-ES has not met its stop criteria",
-                 "estimate": "best evaluation", "best_generation": best["generation"],
+                 "status": ("an evaluation of the finished search" if finished else
+                            "search in progress, CMA-ES has not met its stop criteria"),
+                 "estimate": "best evaluation" if evaluation is None else "chosen evaluation",
+                 "best_generation": best["generation"], "best_index": best["index"],
                  "generations": int(last.group(1)) if last else None,
                  "sigma": float(last.group(3)) if last else None,
-                 "evaluations": len(rows), "e_search": best["e"]}
+                 "evaluations": len(rows), "e_search": best["e"],
+                 "rank_in_search": 1 + sum(r["e"] < best["e"] for r in done)}
+    if selection:
+        ident["selection"] = selection
     if len(check.get("weights", [])) != len(w) or not np.allclose(check["weights"], w, rtol=1e-9, atol=0):
         raise ConfigError(f"the check solve used weights {check.get('weights')}, not the run's {list(w)}")
     return make_record(cost, lower["variant"], w, data_file=check["reference"], sd_policy=lower["sd_policy"],
