@@ -1,6 +1,6 @@
-"""The cold predictive start: pattern tracking, then a predictive solve on every coarser
-mesh of the ladder, each handing its solution to the next, and the summary says which
-stages ran."""
+"""The cold predictive start: pattern tracking at each cadence start, a predictive solve
+from each on the ladder's first mesh (the lower J kept), then every further coarser mesh,
+each handing its solution to the next, and the summary says which stages ran."""
 
 from __future__ import annotations
 
@@ -23,14 +23,20 @@ def test_cold_start_goes_through_the_mesh_ladder(tmp_path, monkeypatch):
     log = io.StringIO()
     sol, summary = job_mod.predict(job, stream=log)
     text = log.getvalue()
-    assert all(f"stage {k}/4" in text for k in (1, 2, 3, 4))
-    assert [m["n_intervals"] for m in summary["mesh_stages"]] == [4, 5]
+    assert all(f"stage {k}/6" in text for k in range(1, 7))
+    starts = summary["cadence_starts"]
+    assert [s["start_half_cycle_s"] is None for s in starts] == [False, True]
+    assert starts[0]["start_half_cycle_s"] == pytest.approx(0.9 * job_mod.half_cycle_time(job.speed))
+    assert all(s["iterations"] <= 3 and not s["success"] for s in starts)
+    kept = "brisk" if starts[0]["cost"] <= starts[1]["cost"] else "cadence free"  # neither converged: the lower J
+    assert f"the lower J ({kept}) on 4 intervals" in summary["guess"]
+    assert [m["n_intervals"] for m in summary["mesh_stages"]] == [5]
     assert all(m["iterations"] <= 3 for m in summary["mesh_stages"])
     assert sol.n_intervals == 6 and sol.iterations <= 3
     # three iterations cannot converge a walking problem: it must be reported as such
     assert summary["success"] is False and sol.success is False
     saved = json.loads((out / "summary.json").read_text())
-    assert saved["guess"].endswith("4, 5 intervals") and saved["success"] is False
+    assert saved["guess"].endswith("then 5 intervals") and saved["success"] is False
     assert saved["environment"]["mujoco"] == mujoco.__version__  # what the result ran under
     assert Solution.load(out / "solution.npz").U.shape[0] == 6
 
@@ -42,7 +48,7 @@ def test_coarse_mesh_is_skipped_when_the_request_is_not_finer(tmp_path, monkeypa
                              nthread=2)
     log = io.StringIO()
     _, summary = job_mod.predict(job, stream=log)
-    assert "stage 2/2" in log.getvalue() and summary["mesh_stages"] == []
+    assert "stage 5/5" in log.getvalue() and summary["mesh_stages"] == []
 
 
 def test_full_stride_of_the_amputee_from_the_built_in_start(tmp_path, monkeypatch):

@@ -271,33 +271,66 @@ def mesh_ladder(n_intervals: int) -> list[int]:
     return [n for n in MESHES if n < n_intervals] + [n_intervals]
 
 
+CADENCE_STARTS = (0.9, None)
+"""Cadences of the built-in start: the stride pattern is tracked with its half-cycle time
+fixed at 0.9 x :func:`mjgait.walking.half_cycle_time` (a brisk start) and with it free in
+0.9..1.1 x (None); each starts the first predictive solve and the lower J is kept.  From
+the free start alone, J11 reached worse local optima at the same mesh — slower gaits,
+0.78 Hz against 0.94 Hz with Problem 3's weights (J 3.05 against 2.54) and a higher J with
+the seed's (1.384 against 1.316); docs/realism.md."""
+
+
 def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
-    """The built-in start: track the stride pattern on TRACK_INTERVALS (or fewer), then
-    solve the predictive problem on every mesh of :func:`mesh_ladder` but the last, each
-    from the previous; returns the start for the requested mesh."""
+    """The built-in start: track the stride pattern on TRACK_INTERVALS (or fewer) at each
+    of CADENCE_STARTS, solve the predictive problem from each on the first mesh of
+    :func:`mesh_ladder` and keep the lower J, then solve every further mesh but the last,
+    each from the previous; returns the start for the requested mesh."""
     meshes = mesh_ladder(job.n_intervals)
-    stages = len(meshes) + 1
+    stages = 2 * len(CADENCE_STARTS) + len(meshes[1:-1]) + 1
     n0 = min(TRACK_INTERVALS, job.n_intervals)
-    print(f"stage 1/{stages}: tracking the built-in stride pattern ({n0} intervals)", file=stream, flush=True)
-    g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
-                      options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # every stage obeys --max-iter
-    extra["guess"] = f"built-in stride pattern, tracked on {n0} intervals"
-    extra["guess_stage"] = {"success": g.success, "iterations": g.iterations, "wall_s": g.wall_s}
-    guess = g.as_guess()
+    T0 = half_cycle_time(job.speed)
+    k = 0
+    tried = []
+    for factor in CADENCE_STARTS:
+        fixed = None if factor is None else factor * T0
+        what = "cadence free" if fixed is None else f"half cycle {fixed:.3f} s"
+        k += 1
+        print(f"stage {k}/{stages}: tracking the built-in stride pattern ({n0} intervals, {what})", file=stream,
+              flush=True)
+        g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
+                          **({} if fixed is None else {"T_bounds": (fixed, fixed)}),
+                          options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # stages obey --max-iter
+        k += 1
+        s = _stage(job, model, cost, g.as_guess(), meshes[0], f"stage {k}/{stages}", stream)
+        tried.append({"start_half_cycle_s": fixed, "tracking_success": g.success, "tracking_iterations": g.iterations,
+                      "success": s.success, "iterations": s.iterations, "wall_s": g.wall_s + s.wall_s,
+                      "cost": s.cost, "T": s.T, "_solution": s})
+    pick = min(range(len(tried)), key=lambda i: (not tried[i]["success"], tried[i]["cost"]))
+    best = tried[pick].copy()
+    extra["cadence_starts"] = [{k2: v for k2, v in t.items() if k2 != "_solution"} for t in tried]
+    extra["guess"] = (f"built-in stride pattern tracked on {n0} intervals at {len(tried)} cadences, the lower J "
+                      f"({'cadence free' if best['start_half_cycle_s'] is None else 'brisk'}) on {meshes[0]} intervals")
+    guess = best["_solution"].as_guess()
     extra["mesh_stages"] = []
-    for k, n in enumerate(meshes[:-1]):
-        print(f"stage {k + 2}/{stages}: predictive solve on {n} intervals", file=stream, flush=True)
-        prob = walking_problem(model, cost, speed=job.speed, n_intervals=n, name=f"predictive, {n} intervals")
-        s = solve(prob, guess.resampled(n), warm=True, nthread=job.nthread, print_every=job.print_every,
-                  options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
-                  meta={"stage": f"mesh {n}"})
+    for n in meshes[1:-1]:
+        k += 1
+        s = _stage(job, model, cost, guess, n, f"stage {k}/{stages}", stream)
         extra["mesh_stages"].append({"n_intervals": n, "success": s.success, "iterations": s.iterations,
                                      "wall_s": s.wall_s, "cost": s.cost})
         guess = s.as_guess()
-    if len(meshes) > 1:
-        extra["guess"] += ", then predictive on " + ", ".join(str(n) for n in meshes[:-1]) + " intervals"
+    if len(meshes) > 2:
+        extra["guess"] += ", then " + ", ".join(str(n) for n in meshes[1:-1]) + " intervals"
     print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
     return guess.resampled(job.n_intervals)
+
+
+def _stage(job: WalkingJob, model: Model, cost, guess: Guess, n: int, label: str, stream) -> Solution:
+    """One predictive stage of the built-in start on ``n`` intervals (coarse tolerances)."""
+    print(f"{label}: predictive solve on {n} intervals", file=stream, flush=True)
+    prob = walking_problem(model, cost, speed=job.speed, n_intervals=n, name=f"predictive, {n} intervals")
+    return solve(prob, guess.resampled(n), warm=True, nthread=job.nthread, print_every=job.print_every,
+                 options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
+                 meta={"stage": f"mesh {n}"})
 
 
 def full_stride_start(job: WalkingJob, model: Model, cost_name: str, cost, extra: dict, stream) -> Guess:
