@@ -275,9 +275,9 @@ CADENCE_STARTS = (0.9, None)
 """Cadences of the built-in start: the stride pattern is tracked with its half-cycle time
 fixed at 0.9 x :func:`mjgait.walking.half_cycle_time` (a brisk start) and with it free in
 0.9..1.1 x (None); each starts the first predictive solve and the lower J is kept.  From
-the free start alone, J11 reached worse local optima at the same mesh — slower gaits,
-0.78 Hz against 0.94 Hz with Problem 3's weights (J 3.05 against 2.54) and a higher J with
-the seed's (1.384 against 1.316); docs/realism.md."""
+the free start alone, J11 reached worse local optima at the same mesh: with weights from
+Problem 3 a slower gait (0.78 against 0.93 Hz, J 3.05 against 2.60), with the seed's a
+higher J (1.384 against 1.374); docs/realism.md."""
 
 
 def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Guess:
