@@ -116,7 +116,8 @@ def main() -> None:
                      "warm_from_best_iterations": best.iterations, "warm_from_best_wall_s": best.wall_s,
                      "warm_from_best_success": best.success, "warm_from_both_iterations": both.iterations,
                      "warm_from_both_wall_s": both.wall_s, "warm_from_both_success": both.success,
-                     "cold_iterations": cold.iterations + summ["guess_stage"]["iterations"],
+                     "cold_iterations": cold.iterations + sum(c["tracking_iterations"] + c["iterations"]
+                                                              for c in summ["cadence_starts"]),
                      "cold_wall_s": summ["wall_total_s"], "cold_success": cold.success,
                      "warm_success": warm.success})
         print(rows[-1], flush=True)

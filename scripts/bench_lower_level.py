@@ -40,7 +40,7 @@ def _solve_record(sol: Solution, summary: dict) -> dict:
                                       "E_kinematics_sd", "E_grf_sd", "e")}
     rec["cost"] = summary["cost"]["total"]
     rec["seconds_per_iteration"] = sol.wall_s / max(sol.iterations, 1)
-    for stage in ("guess_stage", "coarse_stage"):
+    for stage in ("cadence_starts", "mesh_stages", "coarse_stage"):
         if stage in summary:
             rec[stage] = summary[stage]
     rec["gait"] = summary.get("gait")

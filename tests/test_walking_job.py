@@ -28,7 +28,8 @@ def test_cold_start_goes_through_the_mesh_ladder(tmp_path, monkeypatch):
     assert [s["start_half_cycle_s"] is None for s in starts] == [False, True]
     assert starts[0]["start_half_cycle_s"] == pytest.approx(0.9 * job_mod.half_cycle_time(job.speed))
     assert all(s["iterations"] <= 3 and not s["success"] for s in starts)
-    kept = "brisk" if starts[0]["cost"] <= starts[1]["cost"] else "cadence free"  # neither converged: the lower J
+    brisk = f"half cycle {starts[0]['start_half_cycle_s']:.3f} s"
+    kept = brisk if starts[0]["cost"] <= starts[1]["cost"] else "cadence free"  # neither converged: the lower J
     assert f"the lower J ({kept}) on 4 intervals" in summary["guess"]
     assert [m["n_intervals"] for m in summary["mesh_stages"]] == [5]
     assert all(m["iterations"] <= 3 for m in summary["mesh_stages"])

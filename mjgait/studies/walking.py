@@ -305,11 +305,11 @@ def _cold_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> Gue
         tried.append({"start_half_cycle_s": fixed, "tracking_success": g.success, "tracking_iterations": g.iterations,
                       "success": s.success, "iterations": s.iterations, "wall_s": g.wall_s + s.wall_s,
                       "cost": s.cost, "T": s.T, "_solution": s})
-    pick = min(range(len(tried)), key=lambda i: (not tried[i]["success"], tried[i]["cost"]))
-    best = tried[pick].copy()
-    extra["cadence_starts"] = [{k2: v for k2, v in t.items() if k2 != "_solution"} for t in tried]
+    best = min(tried, key=lambda t: (not t["success"], t["cost"]))  # a converged start first, then the lower J
+    extra["cadence_starts"] = [{key: v for key, v in t.items() if key != "_solution"} for t in tried]
+    kept = "cadence free" if best["start_half_cycle_s"] is None else f"half cycle {best['start_half_cycle_s']:.3f} s"
     extra["guess"] = (f"built-in stride pattern tracked on {n0} intervals at {len(tried)} cadences, the lower J "
-                      f"({'cadence free' if best['start_half_cycle_s'] is None else 'brisk'}) on {meshes[0]} intervals")
+                      f"({kept}) on {meshes[0]} intervals")
     guess = best["_solution"].as_guess()
     extra["mesh_stages"] = []
     for n in meshes[1:-1]:
