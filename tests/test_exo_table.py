@@ -50,3 +50,22 @@ def test_the_device_sets_its_range_on_the_assisted_ankle_only():
     assert np.degrees(mj.actuator_gainprm[left, 1]) < EXO_RANGE_DEG[0]  # the other ankle keeps its own range
     with pytest.raises(ConfigError, match="range"):
         ankle_exoskeleton(("r",), range_deg=(10.0, 20.0))
+
+
+def test_a_larger_device_starts_from_the_smaller_ones_torques():
+    """uni-2 starts from uni-1's gait: the device control (torque over the limit) is halved,
+    so the start applies the same torque and is feasible for the larger device."""
+    import numpy as np
+
+    from mjgait.model import load_gait
+    from mjgait.ocp import Guess
+    from mjgait.studies.exo import _rescaled_device_controls
+    from mjgait.variants import GAIT_VARIANTS, ankle_exoskeleton
+
+    model = load_gait(edits=(*GAIT_VARIANTS["compliant"], ankle_exoskeleton(("r", "l"), 2.0)))
+    guess = Guess(X=np.zeros((5, model.nx)), U=np.full((4, model.nu), 0.8), T=0.55)
+    out = _rescaled_device_controls(guess, model, 0.5)
+    exo = [i for i, n in enumerate(model.actuator_names) if n.startswith("exo_")]
+    assert len(exo) == 2 and np.allclose(out.U[:, exo], 0.4)
+    others = [i for i in range(model.nu) if i not in exo]
+    assert np.allclose(out.U[:, others], 0.8) and np.allclose(guess.U, 0.8)  # the original is untouched

@@ -9,6 +9,7 @@ same problem without a device, and the optimal torque profiles.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -60,8 +61,10 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
     def full_solve(model, guess, label):
         prob = walking_problem(model, j11(list(weights)), speed=speed, n_intervals=n_intervals, symmetric=False,
                                name=label)
-        sol = solve(prob, guess.resampled(n_intervals), print_every=0, options={"max_iter": max_iter}, nthread=nthread,
-                    meta={"problem": label})
+        # warm (primal): a cold start's barrier pushes the mirrored optimum away, and the full
+        # stride then settled in a slower, higher-J gait (0.79 Hz, J 3.07 against 2.58 warm)
+        sol = solve(prob, guess.resampled(n_intervals), warm=True, print_every=0, options={"max_iter": max_iter},
+                    nthread=nthread, meta={"problem": label})
         sol.save(out / label / "solution.npz")
         return sol
 
@@ -70,11 +73,18 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
     base_rate = metabolic_cost(base, base_model)["metabolic_rate_w"]
     rows = {"no_device": _row(base, base_model, base_rate)}
     profiles = {}
-    for case in cases:
+    solved: dict[tuple, tuple[float, Solution]] = {}  # sides -> (limit, solution) of the last case solved
+    for case in sorted(cases, key=lambda c: CASES[c][1]):  # smaller limits first: they start the larger ones
         sides, limit = CASES[case]
         model = load_gait(edits=(*GAIT_VARIANTS[variant], ankle_exoskeleton(sides, limit)))
         print(f"{case}: {limit:g} N m/kg on {'+'.join(sides)}", file=stream, flush=True)
-        sol = full_solve(model, full_stride_guess(base, base_model, model), case)
+        if sides in solved:  # the smaller device's gait is feasible here: same torque, controls rescaled
+            smaller, prev = solved[sides]
+            guess = _rescaled_device_controls(prev.as_guess(), model, smaller / limit)
+        else:
+            guess = full_stride_guess(base, base_model, model)
+        sol = full_solve(model, guess, case)
+        solved[sides] = (limit, sol)
         rows[case] = _row(sol, model, base_rate)
         rows[case]["seed_reduction_pct"] = SEED_REDUCTION_PCT[case]
         cyc = stride_cycle(sol, model, muscles=False)
@@ -82,7 +92,8 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
                                                 for s in sides})
         print("   ", {k: round(v, 3) if isinstance(v, float) else v for k, v in rows[case].items()}, file=stream,
               flush=True)
-    _figure(out / "exo_torque.png", profiles)
+    rows = {"no_device": rows["no_device"], **{c: rows[c] for c in cases}}  # the table in the order asked
+    _figure(out / "exo_torque.png", {c: profiles[c] for c in cases})
     with folder.staging() as staged:
         write_json(staged / "exoskeleton.json", rows)
         atomic_write_text(staged / "exoskeleton.md", report(rows))
@@ -90,6 +101,16 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
                                              **rows_meta, "variant": variant,
                                              "success": all(r["success"] for r in rows.values())})
     return rows
+
+
+def _rescaled_device_controls(guess, model, factor: float):
+    """``guess`` with the exoskeleton controls multiplied by ``factor`` (a control is the
+    torque over the device's limit, so a smaller device's gait keeps its torques)."""
+    U = np.array(guess.U, float)
+    for i, name in enumerate(model.actuator_names):
+        if name.startswith("exo_"):
+            U[:, i] *= factor
+    return dataclasses.replace(guess, U=U)
 
 
 def _solved_with(folder: Path, weights: list) -> bool:

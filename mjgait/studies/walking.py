@@ -389,7 +389,10 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
         extra["guess"] = str(job.guess)
         warm = bool(guess.multipliers) or not job.full_stride  # a mirrored half cycle starts cold
     elif job.full_stride:
-        guess, warm = full_stride_start(job, model, cost_name, cost, extra, stream), False
+        # the variant's own mirrored optimum starts warm (cold, its barrier pushed the start away and the
+        # stride settled in a slower, higher-J gait); a half cycle mapped onto another model starts cold
+        guess = full_stride_start(job, model, cost_name, cost, extra, stream)
+        warm = job.variant not in SYMMETRIC_BASE
     else:
         guess = _cold_guess(job, model, cost, extra, stream)
     prob = job.problem(model, cost, name=f"predictive {cost_name.upper()}")
