@@ -53,7 +53,8 @@ TARGETS = (
     ("E kinematics <= 1.0 SD (group)", "E_kinematics_sd", lambda v, d: v <= 1.0),
     ("E GRF <= 1.0 SD (group)", "E_grf_sd", lambda v, d: v <= 1.0),
     *((f"{label} within {WITHIN_DEG:g} deg of the data", key, lambda v, d: abs(v - d) <= WITHIN_DEG)
-      for key, label, _ in LANDMARKS[:4]),
+      for key, label, _ in LANDMARKS if key in ("heel_strike_knee_flexion_deg", "loading_knee_flexion_deg",
+                                                 "swing_knee_flexion_deg", "hip_range_deg")),
     ("gross cost of transport 3.0-3.8 J/m/kg", "cot_gross", lambda v, d: 3.0 <= v <= 3.8),
     ("stride frequency 0.85-0.98 Hz", "stride_frequency_hz", lambda v, d: 0.85 <= v <= 0.98),
 )

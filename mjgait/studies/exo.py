@@ -107,9 +107,7 @@ def _rescaled_device_controls(guess, model, factor: float):
     """``guess`` with the exoskeleton controls multiplied by ``factor`` (a control is the
     torque over the device's limit, so a smaller device's gait keeps its torques)."""
     U = np.array(guess.U, float)
-    for i, name in enumerate(model.actuator_names):
-        if name.startswith("exo_"):
-            U[:, i] *= factor
+    U[:, list(model.device_ids)] *= factor
     return dataclasses.replace(guess, U=U)
 
 
