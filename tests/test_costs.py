@@ -11,6 +11,7 @@ from mjgait.costs import (
     ControlChange,
     Effort,
     GrfRate,
+    ScaleFreeEffort,
     SwingContact,
     Track,
     Trajectory,
@@ -64,6 +65,7 @@ def _check_gradient(term, traj, rtol=1e-5):
 @pytest.mark.parametrize("term", [
     Effort(exponent=3.0, scale=10.0),
     Effort(exponent=2.0, muscle_weights={"ham": 10.0, "vas": 0.5}),
+    ScaleFreeEffort(exponent=13.6), ScaleFreeEffort(exponent=2.0, muscle_weights={"ham": 10.0, "vas": 0.5}),
     BaseOfSupport("com"), BaseOfSupport("head"),
     ComJerk(axis=0), ComJerk(axis=2),
     GrfRate(axis=2, exponent=2.0), GrfRate(axis=0, exponent=4.0, scale=1e-4),
@@ -98,6 +100,23 @@ def test_effort_value_is_time_average(traj):
     cols = [traj.layout.index(f"a:{m}") for m in traj.model.muscle_names]
     expected = np.mean(np.sum(traj.samples[:, cols] ** 3, axis=1))
     assert Effort(exponent=3.0).value(traj) == pytest.approx(expected)
+
+
+def test_scale_free_effort_is_j2_at_three_and_keeps_its_size_as_p_grows(traj):
+    cols = [traj.layout.index(f"a:{m}") for m in traj.model.muscle_names]
+    s = traj.samples.copy()
+    s[:, cols] = np.random.default_rng(3).uniform(0.02, 0.4, (traj.K, len(cols)))  # walking-like activations
+    t = Trajectory(model=traj.model, layout=traj.layout, samples=s, X=traj.X, U=traj.U, T=traj.T,
+                   substeps=traj.substeps)
+    j2 = Effort(exponent=3.0).value(t)
+    assert ScaleFreeEffort(exponent=3.0).value(t) == pytest.approx(j2, rel=1e-12)
+    assert make_cost("J4N", [3.0]).value(t)[0] == pytest.approx(make_cost("J2").value(t)[0], rel=1e-12)
+    expected = np.mean(np.sum(s[:, cols] ** 14.0, axis=1)) ** (3.0 / 14.0)
+    assert ScaleFreeEffort(exponent=14.0).value(t) == pytest.approx(expected, rel=1e-12)
+    # the seed's a^p shrinks by orders of magnitude from p = 3 to 14; the scale-free form
+    # stays of J2's order
+    assert Effort(exponent=14.0).value(t) < 1e-3 * j2
+    assert 0.1 * j2 < ScaleFreeEffort(exponent=14.0).value(t) < 10.0 * j2
 
 
 def test_com_jerk_of_constant_force_is_zero(traj):

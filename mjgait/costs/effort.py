@@ -72,6 +72,34 @@ class Effort(CostTerm):
 
 
 @dataclass
+class ScaleFreeEffort(Effort):
+    """scale * ((1/T) sum_i w_i integral a_i^p dt)^(3/p): an :class:`Effort` of exponent p
+    brought to the size of a^3 (J2) whatever p, with the same minimiser when it is the only
+    term (a power of a positive number is monotone).  With other terms beside it (the
+    walking problems' swing-contact penalty), plain a^p vanishes as p grows — activations
+    lie below 1 — and those terms then shape the gait; this form keeps the effort in charge.
+    At p = 3 it is J2's term exactly."""
+
+    name: str = "effort_scale_free"
+
+    def value_grad(self, traj):
+        inner = Effort(exponent=self.exponent, scale=1.0, muscle_weights=self.muscle_weights)
+        mean, g = inner.value_grad(traj)
+        q = 3.0 / self.exponent
+        mean = max(mean, 1e-300)
+        factor = self.scale * q * mean ** (q - 1.0)
+        return self.scale * mean**q, CostGrad(samples=g.samples * factor)
+
+    def residuals(self, traj):
+        # the curvature of the inner mean, scaled by the outer power's slope (its own
+        # curvature, negative for p > 3, is dropped: the model stays positive semi-definite)
+        inner = Effort(exponent=self.exponent, scale=1.0, muscle_weights=self.muscle_weights)
+        mean, _ = inner.value_grad(traj)
+        q = 3.0 / self.exponent
+        return inner.residuals(traj).scaled(self.scale * q * max(mean, 1e-300) ** (q - 1.0))
+
+
+@dataclass
 class MuscleMeanEffort(Effort):
     """(scale/m) * (1/T) sum_i w_i integral a_i^p dt with m the number of muscles: the
     first term of J8-J10 (seed Eq. 3.12-3.14, scale 10, p 3; m = 18 for gait2d)."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..errors import ConfigError
 from .base import CostTerm, WeightedCost, check_weights
-from .effort import MUSCLE_WEIGHT_GROUPS, Effort, MuscleMeanEffort, Stress, group_weights
+from .effort import MUSCLE_WEIGHT_GROUPS, Effort, MuscleMeanEffort, ScaleFreeEffort, Stress, group_weights
 from .metabolic import Metabolic
 from .socket import SocketLoad
 from .stability import BaseOfSupport, ComJerk, GrfRate
@@ -81,6 +81,17 @@ def j4(weights: Sequence[float] = SEED_J4_EXPONENT) -> WeightedCost:
     if p < 1.0:
         raise ConfigError(f"J4's exponent must be >= 1 (a^p has an infinite slope at 0 below), got {p}")
     return WeightedCost([(1.0, Effort(exponent=p, scale=1.0))])
+
+
+def j4n(weights: Sequence[float] = SEED_J4_EXPONENT) -> WeightedCost:
+    """J4 brought to J2's size: ((1/T) sum_i integral a_i^p dt)^(3/p) (not the seed's; see
+    :class:`~mjgait.costs.effort.ScaleFreeEffort`).  Alone it has J4's minimiser; beside the
+    walking problems' swing-contact penalty it keeps the effort in charge, which the seed's
+    form loses above p ~ 5 here (docs/results.md).  The one weight is p (1..20)."""
+    (p,) = check_weights("J4N", weights, 1)
+    if p < 1.0:
+        raise ConfigError(f"J4N's exponent must be >= 1 (a^p has an infinite slope at 0 below), got {p}")
+    return WeightedCost([(1.0, ScaleFreeEffort(exponent=p, scale=1.0))])
 
 
 def j5(weights: Sequence[float] = SEED_J5_WEIGHTS) -> WeightedCost:
@@ -201,6 +212,7 @@ COSTS: dict[str, CostSpec] = {s.name: s for s in (
     CostSpec("J2", j2),
     CostSpec("J3", j3),
     CostSpec("J4", j4, ("p",), SEED_J4_EXPONENT, ((1.0,), (20.0,))),
+    CostSpec("J4N", j4n, ("p",), SEED_J4_EXPONENT, ((1.0,), (20.0,))),
     CostSpec("J5", j5, _MUSCLES, SEED_J5_WEIGHTS, _box(8, 0.1, 300.0)),
     CostSpec("J6", j6, _MUSCLES, SEED_J6_WEIGHTS, _box(8, 0.1, 300.0)),
     CostSpec("J7", j7, _MUSCLES, SEED_J7_WEIGHTS, _box(8, 0.1, 300.0)),
