@@ -84,11 +84,15 @@ EXO_MASS = 0.83  # kg added at each assisted ankle (seed ch. 4)
 EXO_RANGE_DEG = (-30.0, 20.0)
 """The device's range of motion (seed ch. 4, after Witte et al. 2015): 30 deg
 plantarflexion to 20 deg dorsiflexion (ankle_angle: + = dorsiflexion)."""
-EXO_STOP_STIFFNESS = 1000.0
-"""N m/rad of the device's end stops (damped limits), ~3x the anatomical limit's: a
-device torque of 77 N m then passes the stop by ~4 deg.  Stiffer stops need a shorter
-physics step than the walking problem's ~3.7 ms (the foot alone would oscillate at
-omega*dt ~ 2 for 3000 N m/rad)."""
+EXO_STOP_SOLREF = (0.004, 1.0)
+"""MuJoCo ``solref`` (time constant s, damping ratio) of the device's end stops.  MuJoCo
+raises a time constant below twice the physics step to that (its ``refsafe`` rule): in the
+walking problems (~3.7 ms steps) the stop acts as a critically damped constraint of ~7 ms."""
+EXO_STOP_SOLIMP = (0.0001, 0.99, float(np.radians(1.0)), 0.5, 2.0)
+"""MuJoCo ``solimp`` of the end stops: the constraint's impedance rises from ~0 to 0.99 over
+the first degree past the stop, so its moment sets in smoothly (no jump for the
+finite-difference sensitivities) and a sustained load holds the ankle within about that
+degree."""
 
 
 def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float = 1.0,
@@ -99,8 +103,12 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
     Adds a motor actuator ``exo_<side>`` on ``ankle_angle_<side>`` with control in [0, 1]
     and torque -ctrl * torque_per_kg * body_mass (negative = plantarflexion), and the
     device mass as a small welded body on the distal tibia, 5 cm above the ankle centre.
-    ``range_deg`` moves the assisted ankle's passive limits to the device's range (None:
-    the model's own); the model must have them (damped limits or limit spring tendons).
+    ``range_deg`` gives the assisted ankle the device's end stops (None: none), MuJoCo joint
+    limits solved as constraints (:data:`EXO_STOP_SOLREF`, :data:`EXO_STOP_SOLIMP`) on top of
+    the ankle's own passive limits.  A constraint, unlike a stiff passive spring, stays
+    stable at the walking problems' physics step: the 1000 N·m/rad spring stops used
+    before let the assisted ankles plantarflex 3–6° past 30° and a stiffer spring
+    oscillates at that step.
     """
     if not sides or any(s not in ("r", "l") for s in sides):
         raise ConfigError(f"exoskeleton sides must be 'r' and/or 'l', got {sides}")
@@ -113,7 +121,7 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
     def edit(spec: mujoco.MjSpec) -> None:
         for side in sides:
             if range_deg is not None:
-                _set_joint_range_limit(spec, f"ankle_angle_{side}", *np.radians(range_deg))
+                _add_end_stops(spec, f"ankle_angle_{side}", *np.radians(range_deg))
             talus = spec.body(f"talus_{side}")
             tibia = spec.body(f"tibia_{side}")
             if talus is None or tibia is None:
@@ -139,23 +147,16 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
     return edit
 
 
-def _set_joint_range_limit(spec: mujoco.MjSpec, joint: str, lo: float, hi: float) -> None:
-    """Move the passive limits of ``joint`` (rad) to a device's end stops: its damped-limit
-    actuator's range (stiffened to EXO_STOP_STIFFNESS), or its limit spring tendon's dead band."""
-    from .limits import PREFIX  # noqa: PLC0415
-
-    for act in spec.actuators:
-        if act.name == PREFIX + joint:
-            prm = np.array(act.gainprm, dtype=float)
-            prm[1], prm[2] = lo, hi
-            prm[3] = prm[4] = max(prm[3], EXO_STOP_STIFFNESS)
-            act.gainprm = prm
-            return
-    for t in spec.tendons:
-        if t.name == PREFIX + joint:
-            t.springlength = [lo, hi]
-            return
-    raise ModelError(f"no passive limit on '{joint}' to set the exoskeleton's range on")
+def _add_end_stops(spec: mujoco.MjSpec, joint: str, lo: float, hi: float) -> None:
+    """Hard end stops at [lo, hi] (rad) on ``joint``: a MuJoCo joint limit with the device's
+    solref/solimp; the joint's passive limit moments, if any, stay as they are."""
+    j = spec.joint(joint)
+    if j is None:
+        raise ModelError(f"no joint '{joint}' to put the exoskeleton's end stops on")
+    j.range = [lo, hi]
+    j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    j.solref_limit = list(EXO_STOP_SOLREF)
+    j.solimp_limit = list(EXO_STOP_SOLIMP)
 
 
 # ---------------------------------------------------------------- tendon compliance

@@ -33,17 +33,24 @@ their control resolution, so terms evaluated on the samples (jerk, GRF rates) me
 same thing on every mesh (at a fixed number of steps per interval instead, measured
 with J11: CoM-jerk terms grew from 0.067 to 0.089 to 0.26 when the step went from 5.4 to
 2.7 to 1.4 ms, and 25 and 50 intervals settled in different gaits)."""
+STOP_BOUND_MARGIN = float(np.radians(10.0))  # rad, NLP bound beyond a range MuJoCo enforces
 FIBRE_BOUNDS = (0.4, 1.8)  # normalised fibre length of compliant muscles (active curve spans 0.44..1.81)
 
 
 def state_bounds(model: Model) -> tuple[np.ndarray, np.ndarray]:
-    """Wide state bounds for walking: joint ranges of the model, generous velocities."""
+    """Wide state bounds for walking: joint ranges of the model, generous velocities.
+
+    A joint whose range MuJoCo enforces itself (``jnt_limited``: an exoskeleton's end
+    stops) is bounded :data:`STOP_BOUND_MARGIN` beyond it, so the NLP does not bound what
+    the physics already stops: the constraint lets the joint a little past its range."""
     lo = np.empty(model.nx)
     hi = np.empty(model.nx)
     for j, name in enumerate(model.joint_names):
         qi = model.qpos_index(name)
         vi = model.state_index("qvel", name)
         rlo, rhi = model.mj.jnt_range[j]
+        if model.mj.jnt_limited[j]:
+            rlo, rhi = rlo - STOP_BOUND_MARGIN, rhi + STOP_BOUND_MARGIN
         lo[qi], hi[qi] = rlo, rhi
         lo[vi], hi[vi] = -25.0, 25.0
     tx, ty = model.qpos_index("pelvis_tx"), model.qpos_index("pelvis_ty")

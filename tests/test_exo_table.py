@@ -41,15 +41,52 @@ def test_the_device_sets_its_range_on_the_assisted_ankle_only():
 
     from mjgait.errors import ConfigError
     from mjgait.model import load_gait
-    from mjgait.variants import EXO_RANGE_DEG, EXO_STOP_STIFFNESS, GAIT_VARIANTS, ankle_exoskeleton
+    from mjgait.variants import EXO_RANGE_DEG, GAIT_VARIANTS, ankle_exoskeleton
+    from mjgait.walking import state_bounds
 
-    mj = load_gait(edits=(*GAIT_VARIANTS["compliant"], ankle_exoskeleton(("r",)))).mj
-    right, left = (mj.actuator(f"limit_ankle_angle_{s}").id for s in "rl")
-    assert np.allclose(np.degrees(mj.actuator_gainprm[right, 1:3]), EXO_RANGE_DEG)
-    assert mj.actuator_gainprm[right, 3] == EXO_STOP_STIFFNESS and mj.actuator_gainprm[left, 3] < EXO_STOP_STIFFNESS
-    assert np.degrees(mj.actuator_gainprm[left, 1]) < EXO_RANGE_DEG[0]  # the other ankle keeps its own range
+    plain = load_gait(edits=GAIT_VARIANTS["compliant"])
+    model = load_gait(edits=(*GAIT_VARIANTS["compliant"], ankle_exoskeleton(("r",))))
+    mj = model.mj
+    right, left = (mj.joint(f"ankle_angle_{s}").id for s in "rl")
+    assert mj.jnt_limited[right] and not mj.jnt_limited[left]
+    assert np.allclose(np.degrees(mj.jnt_range[right]), EXO_RANGE_DEG)
+    # the ankles' own passive limits are kept as they are, on both sides
+    limits = [f"limit_ankle_angle_{s}" for s in "rl"]
+    assert np.array_equal(mj.actuator_gainprm[[mj.actuator(n).id for n in limits]],
+                          plain.mj.actuator_gainprm[[plain.mj.actuator(n).id for n in limits]])
+    # the optimiser's bound leaves the stop to the physics (it lets the joint a little past)
+    lo, _ = state_bounds(model)
+    assert np.degrees(lo[model.qpos_index("ankle_angle_r")]) < EXO_RANGE_DEG[0] - 5
     with pytest.raises(ConfigError, match="range"):
         ankle_exoskeleton(("r",), range_deg=(10.0, 20.0))
+
+
+def test_the_end_stop_holds_the_ankle_at_the_walking_step():
+    """Full device torque, soleus and gastrocnemius on a foot in the air, at the walking
+    problems' ~3.7 ms step: the ankle comes to rest within ~1 deg of the 30 deg stop
+    (the 1000 N m/rad spring stop used before rested 5.5 deg past it, oscillating)."""
+    import mujoco
+    import numpy as np
+
+    from mjgait.model import load_gait
+    from mjgait.variants import EXO_RANGE_DEG, GAIT_VARIANTS, ankle_exoskeleton
+
+    mj = load_gait(edits=(*GAIT_VARIANTS["compliant"], ankle_exoskeleton(("r",)))).mj
+    mj.opt.timestep = 0.0037
+    mj.opt.gravity[:] = 0.0
+    d = mujoco.MjData(mj)
+    d.qpos[mj.joint("pelvis_ty").qposadr[0]] = 2.0
+    qa = mj.joint("ankle_angle_r").qposadr[0]
+    d.qpos[qa] = np.radians(-20.0)
+    angle = []
+    for _ in range(160):
+        for name in ("exo_r", "sol_r", "gas_r"):
+            d.ctrl[mj.actuator(name).id] = 1.0
+        mujoco.mj_step(mj, d)
+        angle.append(np.degrees(d.qpos[qa]))
+    rest = np.array(angle[-50:])
+    assert np.all(rest < EXO_RANGE_DEG[0]) and np.all(rest > EXO_RANGE_DEG[0] - 1.5), rest
+    assert rest.std() < 0.1
 
 
 def test_a_larger_device_starts_from_the_smaller_ones_torques():
