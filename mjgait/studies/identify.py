@@ -525,7 +525,7 @@ def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_wei
         write_weights_file(out / "weights.json",
                            run_weights(out, check, command or shlex.join(["python", *sys.argv])))
     _history_figure(out, res, None)
-    _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol})
+    _comparison_figure(out, model, reference, {"bilevel": best, "tracking": tsol, "J2 (effort)": jsol}, cost)
     return summary
 
 
@@ -686,11 +686,11 @@ def _history_figure(out: Path, res, true_weights) -> None:
     bilevel_figure(res.history, out / "convergence.png", true_weights=true_weights)
 
 
-def _comparison_figure(out: Path, model, reference: Path, sols: dict) -> None:
+def _comparison_figure(out: Path, model, reference: Path, sols: dict, cost: str = "J11") -> None:
     from ..viz.figures import activation_figure, gait_figure  # noqa: PLC0415
 
     ref = read_gait_csv(reference, body_weight_n=model.weight)
     cycles = {k: stride_cycle(s, model) for k, s in sols.items() if s is not None}
-    gait_figure(cycles, out / "gait.png", reference=ref, title="J11 with identified weights vs tracking and J2")
+    gait_figure(cycles, out / "gait.png", reference=ref, title=f"{cost} with identified parameters vs tracking and J2")
     activation_figure(cycles, out / "activations.png", muscles=("ham", "bfsh", "gmax", "il", "rf", "vas",
                                                                "gas", "sol", "dor"))
