@@ -8,11 +8,12 @@ import math
 import pytest
 
 from mjgait.cli import main
-from mjgait.costs import SEED_J11_WEIGHTS
+from mjgait.costs import SEED_J11_WEIGHTS, cost_spec
 from mjgait.errors import ConfigError
-from mjgait.studies.identify import run_weights
+from mjgait.studies.identify import run_weights, weights_at_bounds
 from mjgait.weights import (
     FORMAT,
+    PACKAGED,
     make_record,
     packaged_file,
     read_weights_file,
@@ -77,21 +78,32 @@ def test_an_unreadable_file_is_refused(tmp_path):
         read_weights_file(tmp_path / "none.json", "J11", "compliant")
 
 
-def test_the_packaged_file_says_where_its_weights_come_from():
-    path = packaged_file("J11", "compliant")
-    if not path.is_file():
-        pytest.skip("no identified J11 weights are shipped for the compliant model")
-    w, data = read_weights_file(path, "J11", "compliant")
+PACKAGED_FILES = sorted(PACKAGED.glob("*.json"))
+
+
+@pytest.mark.parametrize("path", PACKAGED_FILES, ids=lambda p: p.name)
+def test_the_packaged_file_says_where_its_weights_come_from(path):
+    cost, variant = json.loads(path.read_text())["cost"], json.loads(path.read_text())["model_variant"]
+    assert path == packaged_file(cost, variant)  # found by the name resolve_weights looks for
+    w, data = read_weights_file(path, cost, variant)
     assert data["data_file"].endswith(".csv") and data["sd_policy"] == "group_sd"
-    assert data["parameters"] == ["w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z"]
+    assert data["parameters"] == list(cost_spec(cost).parameters)
     for key in ("e", "E_kinematics_sd", "E_grf_sd", "e_data_sd", "E_kinematics_sd_data_sd", "E_grf_sd_data_sd"):
         assert math.isfinite(data[key]) and data[key] > 0, key
     assert data["E_kinematics_sd_data_sd"] > data["E_kinematics_sd"]  # the data's own SDs are the smaller ones
     assert isinstance(data["identification"]["converged"], bool) and data["identification"]["status"]
     assert data["command"].startswith("mjgait bilevel experimental") and data["environment"]["mujoco"]
-    source = resolve_weights("J11", "compliant")[1]
+    assert resolve_weights(cost, variant)[0] == w
+    source = resolve_weights(cost, variant)[1]
     assert source.startswith(f"identified ({path.name}")
     assert ("not yet converged" in source) == (not data["identification"]["converged"])
+    if data["identification"]["converged"]:  # a converged estimate the box did not stop
+        lo, hi = cost_spec(cost).bounds
+        assert weights_at_bounds(w, lo, hi, names=data["parameters"]) == {}
+
+
+def test_j11_is_shipped_for_the_default_model():
+    assert packaged_file("J11", "compliant") in PACKAGED_FILES
 
 
 def _run_folder(tmp_path, finished: bool):
