@@ -106,9 +106,7 @@ def ankle_exoskeleton(sides: tuple[str, ...] = ("r", "l"), torque_per_kg: float 
     ``range_deg`` gives the assisted ankle the device's end stops (None: none), MuJoCo joint
     limits solved as constraints (:data:`EXO_STOP_SOLREF`, :data:`EXO_STOP_SOLIMP`) on top of
     the ankle's own passive limits.  A constraint, unlike a stiff passive spring, stays
-    stable at the walking problems' physics step: the 1000 N·m/rad spring stops used
-    before let the assisted ankles plantarflex 3–6° past 30° and a stiffer spring
-    oscillates at that step.
+    stable at the walking problems' physics step (docs/model.md).
     """
     if not sides or any(s not in ("r", "l") for s in sides):
         raise ConfigError(f"exoskeleton sides must be 'r' and/or 'l', got {sides}")
