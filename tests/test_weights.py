@@ -83,7 +83,8 @@ PACKAGED_FILES = sorted(PACKAGED.glob("*.json"))
 
 @pytest.mark.parametrize("path", PACKAGED_FILES, ids=lambda p: p.name)
 def test_the_packaged_file_says_where_its_weights_come_from(path):
-    cost, variant = json.loads(path.read_text())["cost"], json.loads(path.read_text())["model_variant"]
+    raw = json.loads(path.read_text())
+    cost, variant = raw["cost"], raw["model_variant"]
     assert path == packaged_file(cost, variant)  # found by the name resolve_weights looks for
     w, data = read_weights_file(path, cost, variant)
     assert data["data_file"].endswith(".csv") and data["sd_policy"] == "group_sd"

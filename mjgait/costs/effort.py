@@ -82,21 +82,23 @@ class ScaleFreeEffort(Effort):
 
     name: str = "effort_scale_free"
 
-    def value_grad(self, traj):
+    def _inner(self, traj) -> tuple[Effort, float, CostGrad, float]:
+        """The plain a^p term, its mean and gradient, and the outer power's slope there."""
         inner = Effort(exponent=self.exponent, scale=1.0, muscle_weights=self.muscle_weights)
         mean, g = inner.value_grad(traj)
-        q = 3.0 / self.exponent
         mean = max(mean, 1e-300)
-        factor = self.scale * q * mean ** (q - 1.0)
-        return self.scale * mean**q, CostGrad(samples=g.samples * factor)
+        q = 3.0 / self.exponent
+        return inner, mean, g, self.scale * q * mean ** (q - 1.0)
+
+    def value_grad(self, traj):
+        _, mean, g, slope = self._inner(traj)
+        return self.scale * mean ** (3.0 / self.exponent), CostGrad(samples=g.samples * slope)
 
     def residuals(self, traj):
         # the curvature of the inner mean, scaled by the outer power's slope (its own
         # curvature, negative for p > 3, is dropped: the model stays positive semi-definite)
-        inner = Effort(exponent=self.exponent, scale=1.0, muscle_weights=self.muscle_weights)
-        mean, _ = inner.value_grad(traj)
-        q = 3.0 / self.exponent
-        return inner.residuals(traj).scaled(self.scale * q * max(mean, 1e-300) ** (q - 1.0))
+        inner, _, _, slope = self._inner(traj)
+        return inner.residuals(traj).scaled(slope)
 
 
 @dataclass

@@ -77,10 +77,7 @@ def j3(weights: Sequence[float] = ()) -> WeightedCost:
 
 def j4(weights: Sequence[float] = SEED_J4_EXPONENT) -> WeightedCost:
     """Seed J4 (Eq. 3.8): (1/T) sum_i integral a_i^p dt; the one weight is p (seed: 1..20)."""
-    (p,) = check_weights("J4", weights, 1)
-    if p < 1.0:
-        raise ConfigError(f"J4's exponent must be >= 1 (a^p has an infinite slope at 0 below), got {p}")
-    return WeightedCost([(1.0, Effort(exponent=p, scale=1.0))])
+    return WeightedCost([(1.0, Effort(exponent=_exponent("J4", weights), scale=1.0))])
 
 
 def j4n(weights: Sequence[float] = SEED_J4_EXPONENT) -> WeightedCost:
@@ -88,10 +85,15 @@ def j4n(weights: Sequence[float] = SEED_J4_EXPONENT) -> WeightedCost:
     :class:`~mjgait.costs.effort.ScaleFreeEffort`).  Alone it has J4's minimiser; beside the
     walking problems' swing-contact penalty it keeps the effort in charge, which the seed's
     form loses above p ~ 5 here (docs/results.md).  The one weight is p (1..20)."""
-    (p,) = check_weights("J4N", weights, 1)
+    return WeightedCost([(1.0, ScaleFreeEffort(exponent=_exponent("J4N", weights), scale=1.0))])
+
+
+def _exponent(cost: str, weights: Sequence[float]) -> float:
+    """J4's and J4N's one parameter, the exponent p >= 1."""
+    (p,) = check_weights(cost, weights, 1)
     if p < 1.0:
-        raise ConfigError(f"J4N's exponent must be >= 1 (a^p has an infinite slope at 0 below), got {p}")
-    return WeightedCost([(1.0, ScaleFreeEffort(exponent=p, scale=1.0))])
+        raise ConfigError(f"{cost}'s exponent must be >= 1 (a^p has an infinite slope at 0 below), got {p}")
+    return p
 
 
 def j5(weights: Sequence[float] = SEED_J5_WEIGHTS) -> WeightedCost:
