@@ -54,7 +54,7 @@ def _walking_job(args: argparse.Namespace):
 
     return WalkingJob(out=Path(args.out), speed=args.speed, n_intervals=args.intervals, substeps=args.substeps,
                       variant=args.variant, stride=args.stride, guess=args.guess, start=getattr(args, "start", "library"),
-                      reference=args.reference, nthread=args.threads,
+                      reference=args.reference, nthread=args.threads, processes=args.processes,
                       max_iter=args.max_iter, print_every=0 if args.quiet else args.print_every,
                       force=args.force, metabolics=args.metabolics)
 
@@ -271,6 +271,9 @@ def _add_walking_args(p: argparse.ArgumentParser) -> None:
                    help=f"metabolic model of the cost's metabolic terms and the summary's cost of transport "
                         f"(default {DEFAULT_METABOLICS}; the others are reported beside it; docs/model.md)")
     p.add_argument("--threads", type=int, default=None, help="rollout threads (default: all cores)")
+    p.add_argument("--processes", type=int, default=None,
+                   help="processes for the independent stages of a solve from scratch, sharing the threads "
+                        "(default: one per stage; 1: all in this process; the answer is the same)")
     p.add_argument("--max-iter", type=int, default=2000, help="IPOPT iteration limit")
     p.add_argument("--print-every", type=int, default=10, help="progress line every N IPOPT iterations")
     p.add_argument("--quiet", action="store_true", help="no progress lines")

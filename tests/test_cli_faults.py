@@ -82,6 +82,7 @@ CASES = {
     # numbers
     "threads -1": (WALK + ["--threads=-1"], "--threads"),
     "threads 0": (WALK + ["--threads", "0"], "--threads"),
+    "processes 0": (WALK + ["--processes", "0"], "--processes"),
     "intervals 100000": (WALK + ["--intervals", "100000"], "--intervals"),
     "intervals 2": (WALK + ["--intervals", "2"], "--intervals"),
     "speed nan": (WALK + ["--speed", "nan"], "--speed"),

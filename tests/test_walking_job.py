@@ -45,6 +45,44 @@ def test_cold_start_goes_through_the_mesh_ladder(tmp_path, monkeypatch):
     assert Solution.load(out / "solution.npz").U.shape[0] == 6
 
 
+def test_cadence_starts_side_by_side_give_the_serial_answer(tmp_path, monkeypatch):
+    """Allowed processes and given a thread per start, the cadence starts run in two
+    processes (one thread each); the numbers are those of the serial run on one thread, to
+    the last digit, and every stage's progress line reaches the job's stream.  (By default a
+    job from the Python API runs them in its own process, as in the tests above.)"""
+    monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 4)
+    monkeypatch.setattr(job_mod, "MESHES", (4, 8))
+    runs = {}
+    for threads in (1, 2):
+        job = job_mod.WalkingJob(out=tmp_path / f"t{threads}", n_intervals=4, substeps=4, max_iter=4, print_every=0,
+                                 nthread=threads, start="pattern", processes=None)
+        log = io.StringIO()
+        sol, summary = job_mod.predict(job, stream=log)
+        runs[threads] = (sol, summary, log.getvalue())
+    (s1, sum1, log1), (s2, sum2, log2) = runs[1], runs[2]
+    assert "side by side on 2 processes (1 thread each)" in log2 and "side by side" not in log1
+    assert all(f"stage {k}/5" in log2 for k in range(1, 6))
+    assert [c["cost"] for c in sum1["cadence_starts"]] == [c["cost"] for c in sum2["cadence_starts"]]
+    assert [c["iterations"] for c in sum1["cadence_starts"]] == [c["iterations"] for c in sum2["cadence_starts"]]
+    assert s1.cost == s2.cost and np.array_equal(s1.X, s2.X)
+
+
+def test_cadence_starts_run_here_when_the_edits_cannot_travel(tmp_path, monkeypatch):
+    """An ablation's closures cannot be pickled for a process: the starts run serially."""
+    monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 4)
+    monkeypatch.setattr(job_mod, "MESHES", (4, 8))
+    bump = 1.0
+
+    def heavier(spec):  # a closure: not picklable
+        spec.body("torso").mass = spec.body("torso").mass * bump
+
+    job = job_mod.WalkingJob(out=tmp_path / "w", n_intervals=4, substeps=4, max_iter=2, print_every=0, nthread=2,
+                             start="pattern", edits=(heavier,), processes=None)
+    log = io.StringIO()
+    _, summary = job_mod.predict(job, stream=log)
+    assert "side by side" not in log.getvalue() and len(summary["cadence_starts"]) == 2
+
+
 def test_coarse_mesh_is_skipped_when_the_request_is_not_finer(tmp_path, monkeypatch):
     monkeypatch.setattr(job_mod, "TRACK_INTERVALS", 8)
     monkeypatch.setattr(job_mod, "MESHES", (8, 16))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +62,7 @@ class WalkingJob:
     guess: Path | None = None
     reference: Path | None = None
     nthread: int | None = None
+    processes: int | None = 1  # for the independent stages of a solve from scratch; None: one per stage (CLI)
     max_iter: int = 2000
     print_every: int = 10
     force: bool = False
@@ -90,6 +91,7 @@ class WalkingJob:
             raise ConfigError(f"--intervals {self.n_intervals} would need more than half of this machine's memory "
                               f"(at most {limit} intervals here)")
         self.nthread = config.threads("--threads", self.nthread)
+        self.processes = config.optional_integer("--processes", self.processes, minimum=1, maximum=64)
         self.max_iter = config.integer("--max-iter", self.max_iter, minimum=0)
         self.print_every = config.integer("--print-every", self.print_every, minimum=0)
         if self.guess is not None:
@@ -330,23 +332,7 @@ def _pattern_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> 
     meshes = mesh_ladder(job.n_intervals)
     stages = 2 * len(CADENCE_STARTS) + len(meshes[1:-1]) + 1
     n0 = min(TRACK_INTERVALS, job.n_intervals)
-    T0 = half_cycle_time(job.speed)
-    k = 0
-    tried = []
-    for factor in CADENCE_STARTS:
-        fixed = None if factor is None else factor * T0
-        what = "cadence free" if fixed is None else f"half cycle {fixed:.3f} s"
-        k += 1
-        print(f"stage {k}/{stages}: tracking the built-in stride pattern ({n0} intervals, {what})", file=stream,
-              flush=True)
-        g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
-                          **({} if fixed is None else {"T_bounds": (fixed, fixed)}),
-                          options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # stages obey --max-iter
-        k += 1
-        s = _stage(job, model, cost, g.as_guess(), meshes[0], f"stage {k}/{stages}", stream)
-        tried.append({"start_half_cycle_s": fixed, "tracking_success": g.success, "tracking_iterations": g.iterations,
-                      "success": s.success, "iterations": s.iterations, "wall_s": g.wall_s + s.wall_s,
-                      "cost": s.cost, "T": s.T, "_solution": s})
+    tried = _cadence_starts(job, model, cost, n0, meshes[0], stages, stream)
     best = min(tried, key=lambda t: (not t["success"], t["cost"]))  # a converged start first, then the lower J
     extra["cadence_starts"] = [{key: v for key, v in t.items() if key != "_solution"} for t in tried]
     kept = "cadence free" if best["start_half_cycle_s"] is None else f"half cycle {best['start_half_cycle_s']:.3f} s"
@@ -354,6 +340,7 @@ def _pattern_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> 
                       f"({kept}) on {meshes[0]} intervals")
     guess = best["_solution"].as_guess(with_multipliers=True)  # a dual warm start for the next stage
     extra["mesh_stages"] = []
+    k = 2 * len(CADENCE_STARTS)
     for n in meshes[1:-1]:
         k += 1
         s = _stage(job, model, cost, guess, n, f"stage {k}/{stages}", stream)
@@ -364,6 +351,79 @@ def _pattern_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> 
         extra["guess"] += ", then " + ", ".join(str(n) for n in meshes[1:-1]) + " intervals"
     print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
     return guess.resampled(job.n_intervals)
+
+
+def _cadence_start(job: WalkingJob, model: Model | None, cost, factor: float | None, n0: int, n1: int, stages: str,
+                   stream) -> dict:
+    """One of CADENCE_STARTS: the stride pattern tracked on ``n0`` intervals at the cadence
+    ``factor`` (None: free), then the predictive problem solved from it on ``n1``; what was
+    tried, with the predictive Solution under ``"_solution"``.  ``model`` None: the job's."""
+    model = job.model() if model is None else model
+    fixed = None if factor is None else factor * half_cycle_time(job.speed)
+    what = "cadence free" if fixed is None else f"half cycle {fixed:.3f} s"
+    print(f"{stages[0]}: tracking the built-in stride pattern ({n0} intervals, {what})", file=stream, flush=True)
+    g = default_guess(model, n0, speed=job.speed, nthread=job.nthread, print_every=job.print_every,
+                      **({} if fixed is None else {"T_bounds": (fixed, fixed)}),
+                      options={"max_iter": min(400, job.max_iter), **COARSE_OPTIONS})  # stages obey --max-iter
+    s = _stage(job, model, cost, g.as_guess(), n1, stages[1], stream)
+    return {"start_half_cycle_s": fixed, "tracking_success": g.success, "tracking_iterations": g.iterations,
+            "success": s.success, "iterations": s.iterations, "wall_s": g.wall_s + s.wall_s,
+            "cost": s.cost, "T": s.T, "_solution": s}
+
+
+def _cadence_start_task(args: tuple) -> tuple[dict, str]:
+    """:func:`_cadence_start` in a worker process; its progress lines come back as text."""
+    import io  # noqa: PLC0415
+
+    job, cost, factor, n0, n1, stages = args
+    log = io.StringIO()
+    return _cadence_start(job, None, cost, factor, n0, n1, stages, log), log.getvalue()
+
+
+def _cadence_starts(job: WalkingJob, model: Model, cost, n0: int, n1: int, stages: int, stream) -> list[dict]:
+    """Every start of CADENCE_STARTS (:func:`_cadence_start`), in order.  They are independent:
+    where the job allows several ``processes`` (None: one per start) and has a thread per
+    start, they run side by side, one fresh process each with its share of the threads (the
+    interval rollouts give the same numbers on any thread count, so the answer is the serial
+    one).  Fresh processes import the caller's main module again, so a script that allows
+    them must guard its work with ``if __name__ == "__main__":`` (the CLI does).  Serially
+    where the job's model edits cannot be sent to a process (e.g. an ablation's closures)."""
+    import os  # noqa: PLC0415
+    import pickle  # noqa: PLC0415
+
+    labels = [(f"stage {2 * i + 1}/{stages}", f"stage {2 * i + 2}/{stages}") for i in range(len(CADENCE_STARTS))]
+    threads = job.nthread or os.cpu_count() or 1
+    workers = min(len(CADENCE_STARTS), threads, job.processes or len(CADENCE_STARTS))
+    tasks = None
+    if workers > 1:
+        light = replace(job, callback=None, nthread=max(1, threads // workers))
+        tasks = [(light, cost, f, n0, n1, lab) for f, lab in zip(CADENCE_STARTS, labels, strict=True)]
+        try:
+            pickle.dumps(tasks)
+        except Exception:  # noqa: BLE001 — unpicklable edits: run them here
+            tasks = None
+    if tasks is None:
+        return [_cadence_start(job, model, cost, f, n0, n1, lab, stream)
+                for f, lab in zip(CADENCE_STARTS, labels, strict=True)]
+    from ..bilevel.executors import ProcessExecutor, TaskFailure  # noqa: PLC0415
+
+    print(f"stages 1-{2 * len(CADENCE_STARTS)}/{stages}: {len(tasks)} cadence starts side by side on {workers} "
+          f"processes ({tasks[0][0].nthread} thread{'s' if tasks[0][0].nthread > 1 else ''} each)",
+          file=stream, flush=True)
+    with ProcessExecutor(workers, retries=0) as pool:
+        results = pool.map(_cadence_start_task, tasks)
+    tried = []
+    for task, result, factor in zip(tasks, results, CADENCE_STARTS, strict=True):
+        if isinstance(result, TaskFailure):  # say why, then run it here: the same error, raised here
+            print(f"a cadence start failed in its process ({result.error}); running it here", file=stream, flush=True)
+            tried.append(_cadence_start(job, model, cost, factor, n0, n1, task[-1], stream))
+            continue
+        entry, log = result
+        what = "cadence free" if factor is None else f"cadence x{factor:g}"
+        stream.write("".join(f"[{what}] {line}\n" for line in log.splitlines()))
+        tried.append(entry)
+    stream.flush()
+    return tried
 
 
 def _stage(job: WalkingJob, model: Model, cost, guess: Guess, n: int, label: str, stream) -> Solution:
