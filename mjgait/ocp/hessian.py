@@ -62,10 +62,11 @@ class BlockBFGS:
         Bs = np.einsum("kij,kj->ki", self.B, s)
         sBs = np.einsum("ki,ki->k", s, Bs)
         ok &= sBs > 0
-        theta = np.where(sy >= DAMPING * sBs, 1.0, (1.0 - DAMPING) * sBs / np.maximum(sBs - sy, 1e-300))
-        r = theta[:, None] * y + (1.0 - theta)[:, None] * Bs  # Powell: r's = max(s'y, 0.2 s'Bs) > 0
-        sr = np.einsum("ki,ki->k", s, r)
-        ok &= sr > 0
+        with np.errstate(over="ignore", invalid="ignore"):  # in blocks already ruled out (sBs <= 0, y not finite)
+            theta = np.where(sy >= DAMPING * sBs, 1.0, (1.0 - DAMPING) * sBs / np.maximum(sBs - sy, 1e-300))
+            r = theta[:, None] * y + (1.0 - theta)[:, None] * Bs  # Powell: r's = max(s'y, 0.2 s'Bs) > 0
+            sr = np.einsum("ki,ki->k", s, r)
+        ok &= np.isfinite(sr) & (sr > 0)
         k = np.flatnonzero(ok)
         if k.size:
             self.B[k] += (r[k, :, None] * r[k, None, :]) / sr[k, None, None] \
