@@ -32,7 +32,8 @@ from .errors import ModelError
 
 MARKER = 7091.0  # the value mjgait._native looks for in dynprm[9]; kept in step with it
 CURVES = {"millard": 0.0, "mujoco": 1.0}
-DAMPING = 0.1  # fibre damping, in F0 per (L0 vmax) (Millard 2012's default)
+DAMPING = 0.05  # fibre damping, in F0 per (L0 vmax); Millard 2012's default 0.1 heated the damper with
+# ~40 W on the default gait, 0.05 halves that and integrates as well (docs/model.md)
 TENDON_STRAIN = 0.049  # tendon strain at F0 (OpenSim's TendonForceLengthCurve default)
 PENNATION_DEG = {"ham": 13.0, "bfsh": 15.0, "gmax": 21.0, "il": 14.0, "rf": 12.0, "vas": 15.0,
                  "gas": 10.0, "sol": 22.0, "dor": 12.0}

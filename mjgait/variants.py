@@ -173,6 +173,16 @@ OSIM_MUSCLES = {
 """F0 (N), optimal fibre length (m), tendon slack length (m) and pennation (deg) of the
 Millard muscles of OpenSim's gait10dof18musc (subject01), the model whose paths gait2d
 has: a muscle set made for these paths with compliant tendons."""
+SLACK_CALIBRATION = {"gas": 0.97, "sol": 0.97}
+"""The default model's tendon slack lengths relative to gait10dof18musc's, where they differ:
+the calf's 3 % shorter.  Slack lengths of scaled models are scaled, not measured, and they
+are the muscle parameters predictions are most sensitive to, the long calf tendons above
+all; with OpenSim's values the calf works short of its optimal length at push-off and the
+predicted ankle pushes off 10 deg against the data's 19 (ablation in docs/realism.md)."""
+GAIT_MUSCLES = {group: (F0, L0, LTS * SLACK_CALIBRATION.get(group, 1.0), alpha)
+                for group, (F0, L0, LTS, alpha) in OSIM_MUSCLES.items()}
+"""F0, L0, tendon slack and pennation of the default (compliant) model's muscles:
+:data:`OSIM_MUSCLES` with :data:`SLACK_CALIBRATION`."""
 LONG_TENDON_GROUPS = ("ham", "bfsh", "il", "rf", "vas", "gas", "sol", "dor")
 """Muscles whose tendon slack length exceeds the optimal fibre length (Table S-1): all but GMAX."""
 
@@ -488,14 +498,20 @@ def amputee_variant(prosthesis: Prosthesis | None = None, side: str = "r",
     transtibial amputation of ``side``, ``prosthesis`` (default :class:`Prosthesis`) and the
     residual limb's strength (default :data:`RESIDUAL_LIMB`)."""
     residual = RESIDUAL_LIMB if residual is None else residual
-    edits = (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits,
+    edits = (compliant_tendons(MUSCLE_GROUPS, parameters=GAIT_MUSCLES), damped_limits,
              transtibial_amputation(side, prosthesis))
     return edits + ((residual_limb_strength(side, residual),) if residual.strength else ())
 
 
+MODEL_REVISION = 2
+"""Revision of the gait models' parameters; identified-weights files record the one they were
+identified on, and a weight's source says so where it is older.  1: hinge damping 0.5 N m s/rad
+(1 at the MTP), fibre damping 0.1, gait10dof18musc's calf slack lengths; 2 (issue 30): hinge
+damping 0.1 everywhere, fibre damping 0.05 and :data:`SLACK_CALIBRATION`."""
+
 # Named variants a user can select on the command line.
 GAIT_VARIANTS = {
-    "compliant": (compliant_tendons(MUSCLE_GROUPS, parameters=OSIM_MUSCLES), damped_limits),
+    "compliant": (compliant_tendons(MUSCLE_GROUPS, parameters=GAIT_MUSCLES), damped_limits),
     "rigid": (refit_slack_lengths,),
     "table-s1": (),
     "amputee": amputee_variant(),

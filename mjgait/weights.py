@@ -3,7 +3,7 @@
 An identified-weights file is JSON (``mjgait/data/weights/<cost>_<variant>.json`` for the
 package's own) with::
 
-    {"format": 1, "cost": "J11", "model_variant": "compliant", "weights": [...],
+    {"format": 1, "cost": "J11", "model_variant": "compliant", "model_revision": 2, "weights": [...],
      "parameters": [...], "data_file": "...", "sd_policy": "group_sd",
      "e": ..., "E_kinematics_sd": ..., "E_grf_sd": ..., (and their "_data_sd" twins)
      "identification": {"status": ..., "converged": bool, ...},
@@ -11,7 +11,8 @@ package's own) with::
 
 :func:`make_record` builds one (``mjgait bilevel experimental`` writes ``weights.json`` in
 its folder); ``converged`` false marks weights taken from a search that has not yet met
-its own stop criteria, and the status line says so wherever the file is used.
+its own stop criteria, and the status line says so wherever the file is used; so does a
+``model_revision`` (absent: 1) older than :data:`mjgait.variants.MODEL_REVISION`.
 
 :func:`resolve_weights` turns what a user asks for (``None`` = the default, ``"seed"``,
 a file, or numbers) into the cost's parameter vector and says where it came from.  The
@@ -77,7 +78,9 @@ def make_record(cost: str, variant: str, weights: Sequence[float], *, data_file:
     if not isinstance(identification.get("converged"), bool):
         raise ConfigError("identification must say whether the search converged")
     keys = ("e", "E_kinematics_sd", "E_grf_sd", "e_data_sd", "E_kinematics_sd_data_sd", "E_grf_sd_data_sd")
-    return {"format": FORMAT, "cost": spec.name, "model_variant": variant,
+    from .variants import MODEL_REVISION  # noqa: PLC0415
+
+    return {"format": FORMAT, "cost": spec.name, "model_variant": variant, "model_revision": MODEL_REVISION,
             "weights": [float(v) for v in weights], "parameters": list(spec.parameters),
             "data_file": Path(data_file).name, "sd_policy": sd_policy,
             **{k: quality.get(k) for k in keys}, "identification": dict(identification),
@@ -97,6 +100,8 @@ def resolve_weights(cost: str, variant: str, given: str | Sequence[float] | None
                     ) -> tuple[tuple[float, ...], str]:
     """(parameters, source) for ``cost`` on ``variant``: ``given`` None (the default),
     ``"seed"``, a path to a weights file, or the numbers themselves."""
+    from .variants import MODEL_REVISION  # noqa: PLC0415
+
     spec = cost_spec(cost)
     if given is None:
         packaged = packaged_file(spec.name, variant)
@@ -104,6 +109,9 @@ def resolve_weights(cost: str, variant: str, given: str | Sequence[float] | None
             w, data = read_weights_file(packaged, spec.name, variant)
             ident = data.get("identification", {})
             notes = [] if ident.get("converged", True) else ["search not yet converged"]
+            revision = data.get("model_revision", 1)
+            if revision != MODEL_REVISION:
+                notes.append(f"identified on model revision {revision}, the model is now {MODEL_REVISION}")
             loose = [i["name"] for i in ident.get("intervals", []) if not i.get("determined", True)]
             if loose:
                 notes.append(f"not determined by the data: {', '.join(loose)}")

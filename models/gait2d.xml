@@ -44,7 +44,7 @@
   <size memory="4M"/>
   <visual><global offwidth="1280" offheight="720"/></visual>
   <default>
-    <joint type="hinge" axis="0 -1 0" limited="false" damping="0.5" armature="0.01"/>
+    <joint type="hinge" axis="0 -1 0" limited="false" damping="0.1" armature="0.01"/>
     <geom contype="0" conaffinity="0" group="1" rgba="0.9 0.87 0.8 1"/>
     <site group="3" size="0.005"/>
     <default class="bone"><geom type="capsule"/></default>
@@ -136,7 +136,7 @@
               <site name="dor_r_p3" pos="0.119758 0.0313259 0.018282" class="path"/>
               <body name="toes_r" pos="0.183642 -0.00110925 -0.00205416">
                 <inertial pos="0.035537 0.0179739 0.00616248" mass="0.221313" diaginertia="0.000107785 0.000107785 0.000215569"/>
-                <joint name="mtp_angle_r" pos="0 0 0" range="-0.698132 1.39626" stiffness="30" damping="1"/>
+                <joint name="mtp_angle_r" pos="0 0 0" range="-0.698132 1.39626" stiffness="30" damping="0.1"/>
                 <site name="toe_r" pos="0.0870921 0.00110925 0.00520421" class="marker"/>
                 <geom class="bone" type="box" pos="0.04 -0 -0.01" size="0.04 0.04 0.01"/>
                 <geom name="toe_med_r" class="foot" pos="0.068 0.02 -0.0109458" size="0.012"/>
@@ -193,7 +193,7 @@
               <site name="dor_l_p3" pos="0.119758 -0.0313259 0.018282" class="path"/>
               <body name="toes_l" pos="0.183642 0.00110925 -0.00205416">
                 <inertial pos="0.035537 -0.0179739 0.00616248" mass="0.221313" diaginertia="0.000107785 0.000107785 0.000215569"/>
-                <joint name="mtp_angle_l" pos="0 0 0" range="-0.698132 1.39626" stiffness="30" damping="1"/>
+                <joint name="mtp_angle_l" pos="0 0 0" range="-0.698132 1.39626" stiffness="30" damping="0.1"/>
                 <site name="toe_l" pos="0.0870921 -0.00110925 0.00520421" class="marker"/>
                 <geom class="bone" type="box" pos="0.04 0 -0.01" size="0.04 0.04 0.01"/>
                 <geom name="toe_med_l" class="foot" pos="0.068 -0.02 -0.0109458" size="0.012"/>

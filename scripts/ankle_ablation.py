@@ -101,6 +101,9 @@ CONFIGS = {
     "DOR (tibialis anterior) slack length +3 %": (slack_scale(("dor",), 1.03),),
     "joint damping 0.5 -> 0.1 N m s/rad": (joint_damping(0.1),),
     "fibre damping 0.1 -> 0.05": (fibre_damping(0.05),),
+    "both dampers down (0.1 N m s/rad and 0.05)": (joint_damping(0.1), fibre_damping(0.05)),
+    "both dampers down and SOL/GAS slack -3 %": (joint_damping(0.1), fibre_damping(0.05),
+                                                slack_scale(("sol", "gas"), 0.97)),
 }
 
 

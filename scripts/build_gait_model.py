@@ -62,7 +62,12 @@ TOE_IN_CALCN = (0.270734, 0.00315005, 0.0)
 # in the range of published MTP stiffness (tens of N m/rad) so the toes bend at push-off
 # but do not fold under the forefoot.
 MTP_STIFFNESS = 30.0  # N m / rad
-MTP_DAMPING = 1.0  # N m s / rad
+MTP_DAMPING = 0.1  # N m s / rad, as every hinge (JOINT_DAMPING)
+
+# Viscous damping of every hinge (N m s / rad): the seed gives none; the 2 ms step needs
+# little.  0.5 (and 1 at the MTP) dissipated ~30 W of the predicted gait, 0.1 ~10 W, and the
+# solves converge as well (issue 30; docs/realism.md).
+JOINT_DAMPING = 0.1
 
 # Joint ranges (deg): the NLP bounds, not hard limits; see PASSIVE_LIMITS.
 JOINTS = {
@@ -354,7 +359,7 @@ def document() -> str:
     a('  <size memory="4M"/>')
     a("  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>")
     a("  <default>")
-    a('    <joint type="hinge" axis="0 -1 0" limited="false" damping="0.5" armature="0.01"/>')
+    a(f'    <joint type="hinge" axis="0 -1 0" limited="false" damping="{JOINT_DAMPING:g}" armature="0.01"/>')
     a('    <geom contype="0" conaffinity="0" group="1" rgba="0.9 0.87 0.8 1"/>')
     a('    <site group="3" size="0.005"/>')
     a('    <default class="bone"><geom type="capsule"/></default>')

@@ -4,7 +4,8 @@ walking problem of each model variant and mesh.
 For each variant and mesh it solves the variant's default problem (J11, its default
 weights, 1.3 m/s, half a cycle; the amputee's J_A4 at 1.25 m/s over a full stride,
 mjgait.starts.PROBLEMS) from a portfolio of starts: the built-in stride pattern
-(itself two cadence starts, ``mjgait predict --start pattern``), for an asymmetric variant
+(itself two cadence starts, ``mjgait predict --start pattern``), the entry it replaces (the
+gait of the model before its last change, where it still fits), for an asymmetric variant
 also its symmetric base's J11 half cycle mirrored (how ``mjgait study amputee`` starts),
 and the best gait of every other mesh of the variant (continuation both ways).  The converged solve of lowest J is
 written, with every candidate's J, iterations, time and gait landmarks in its
@@ -24,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+from mjgait.errors import ModelError
 from mjgait.io import environment
 from mjgait.metrics import cycle_rms_deg
 from mjgait.model import load_gait
@@ -36,6 +38,10 @@ from mjgait.variants import GAIT_VARIANTS, SYMMETRIC_BASE
 ENTRIES = {"compliant": (25, 50), "rigid": (25,), "table-s1": (25,), "amputee": (30,)}
 """Meshes the library holds per variant (50 intervals: the finer default, appendix A; the
 amputee's full stride on chapter 5's 30)."""
+PREVIOUS_MAX_ITER = 300
+"""Iterations allowed from the entry being replaced: after a change of the muscles' parameters
+it may lie far from any optimum of the new model (the old gait with the calf slack 3 %
+shorter wandered 2000 iterations without converging), and the pattern starts are there."""
 LANDMARKS = ("heel_strike_knee_flexion_deg", "loading_knee_flexion_deg", "swing_knee_flexion_deg", "hip_range_deg",
              "stride_frequency_hz", "cost_of_transport_gross_j_per_m_kg")
 
@@ -44,7 +50,7 @@ def _job(variant: str, n: int, out: Path, threads, **kw) -> WalkingJob:
     """The default problem's job of ``variant`` on ``n`` intervals (mjgait.starts.default_problem)."""
     p = default_problem(variant)
     return WalkingJob(out=out, n_intervals=n, variant=variant, speed=p["speed"], stride=p["stride"], nthread=threads,
-                      print_every=0, force=True, **kw)
+                      processes=None, print_every=0, force=True, **kw)
 
 
 def _candidate(name: str, job: WalkingJob) -> dict:
@@ -97,6 +103,14 @@ def main() -> None:
         for n in meshes:  # from scratch (a full stride: from the mirrored half cycle of its symmetric base)
             job = _job(variant, n, args.work / f"{variant}_{n}_pattern", args.threads, start="pattern")
             found[n].append(_candidate("stride pattern", job))
+        for n in meshes:  # from the entry being replaced (a gait of the model before its last change)
+            try:
+                if library_file(variant, n).exists():
+                    job = _job(variant, n, args.work / f"{variant}_{n}_previous", args.threads, start="library",
+                               max_iter=PREVIOUS_MAX_ITER)
+                    found[n].append(_candidate("the previous library gait", job))
+            except ModelError as exc:  # its states or actuators no longer fit the model
+                print(f"{variant} {n}: the previous library gait does not fit ({exc}); not tried", flush=True)
         if variant in SYMMETRIC_BASE:  # as `mjgait study` starts it: the base's J11 half cycle, mirrored
             for n in meshes:
                 half = args.work / f"{variant}_{n}_half_cycle"

@@ -308,12 +308,16 @@ def test_bad_term_options_and_missing_sensors(gait):
 # ---------------------------------------------------------------- through the NLP
 @pytest.mark.parametrize("name", ["J1", "J3"])
 def test_shooting_gradient_matches_finite_differences(gait, name):
-    """The cost gradient chained through the rollout sensitivities (samples, U, X, T)."""
+    """The cost gradient chained through the rollout sensitivities (samples, U, X, T).  The
+    sensitivities are forward differences of each physics step (mjd_transitionFD), whose
+    truncation error grows with the step and with the dynamics' curvature: on this coarse
+    problem (~70 ms physics steps) it reaches ~1 % along some directions at the solver's default
+    step 1e-6 and shrinks in proportion to it; the chaining is checked at 1e-7."""
     from mjgait.ocp import MultipleShooting
     from mjgait.walking import parametric_guess, walking_problem
 
     prob = walking_problem(gait, make_cost(name), n_intervals=4, substeps=2)
-    ms = MultipleShooting(prob, nthread=2)
+    ms = MultipleShooting(prob, nthread=2, fd_step=1e-7)
     try:
         y = ms.initial_point(parametric_guess(gait, 4, activation=0.2))
         y = y + np.random.default_rng(3).normal(0, 1e-3, y.shape)

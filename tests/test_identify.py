@@ -326,23 +326,31 @@ def test_problem_3_refuses_a_cost_without_parameters(tmp_path, cost, match):
 
 @pytest.fixture(scope="module")
 def j4_target(tmp_path_factory):
-    """The gait J4 walks with p = 3 (6 intervals of 8 physics steps): a synthetic target for
-    J4's exponent."""
+    """The gait J4 walks with p = 3 (6 intervals of J4_SUBSTEPS physics steps): a synthetic
+    target for J4's exponent."""
     from mjgait.studies import jobs as walking
 
     out = tmp_path_factory.mktemp("j4") / "target"
-    target, _ = walking.predict(walking.WalkingJob(out=out, n_intervals=6, substeps=J4_SUBSTEPS, print_every=0,
-                                                   nthread=2), "J4", [3.0], stream=io.StringIO())
+    target, _ = walking.predict(walking.WalkingJob(out=out, n_intervals=6, substeps=J4_SUBSTEPS, variant=J4_VARIANT,
+                                                   print_every=0, nthread=2), "J4", [3.0], stream=io.StringIO())
     assert target.success
     return str(out / "solution.npz")
 
 
-J4_SUBSTEPS = 8
+J4_SUBSTEPS = 25
+J4_VARIANT = "rigid"
+"""The method's test problem: the rigid-tendon model, 6 intervals of 25 physics steps (the
+default step).  On the default compliant model (revision 2) this small problem's e(p) is no
+test of the method: e is ~0 at p = 3 and 0.3-0.6 on plateaus from p = 3.3 to 4.2 (lower
+levels that stop on near-equal gaits), where the rigid model's e falls toward p = 3 (0.57 at
+4.05, 0.15 at 3.74, 0.04 at 3.29).  (At 12 steps per interval the rigid model's e has a
+spurious low at p = 4.2, and 8 steps take 1300 iterations to the target.)"""
 
 
 def _j4_fitness(path: str, tmp_path) -> identify.GaitFitness:
     return identify.GaitFitness(target=path, store=str(tmp_path / "evals"), start=path, warm_from_best=False,
-                                reference_start=path, n_intervals=6, substeps=J4_SUBSTEPS, cost="J4")
+                                reference_start=path, n_intervals=6, substeps=J4_SUBSTEPS, variant=J4_VARIANT,
+                                cost="J4")
 
 
 def test_the_generalised_identification_recovers_j4s_exponent(tmp_path, j4_target):
@@ -432,7 +440,7 @@ def test_problem_2_says_when_its_target_is_not_the_lowest_j_gait_at_w_star(tmp_p
     from mjgait.model import load_gait
     from mjgait.variants import GAIT_VARIANTS
 
-    model = load_gait(edits=GAIT_VARIANTS["compliant"])
+    model = load_gait(edits=GAIT_VARIANTS[J4_VARIANT])
     prob = walking_problem(model, make_cost("J4", [3.0]), speed=1.3, n_intervals=6, substeps=J4_SUBSTEPS)
     guess = Solution.load(Path(j4_target)).as_guess()
     guess.X[:, :] = guess.X * 1.02

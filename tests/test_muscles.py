@@ -13,7 +13,7 @@ from mjgait.dynamics import IntervalDynamics
 from mjgait.errors import ModelError
 from mjgait.limits import limit_mask
 from mjgait.model import load_gait, load_spec
-from mjgait.variants import GAIT_VARIANTS, OSIM_MUSCLES, compliant_tendons
+from mjgait.variants import GAIT_MUSCLES, GAIT_VARIANTS, OSIM_MUSCLES, SLACK_CALIBRATION, compliant_tendons
 from mjgait.walking import equilibrate_fibres, parametric_guess
 
 SLIDER = """<mujoco><option timestep="0.002" integrator="implicitfast"><flag warmstart="disable"/></option>
@@ -53,6 +53,7 @@ def osim_millard(F0, L0, LTS, pennation_deg):
     model.addJoint(joint)
     mus = osim.Millard2012EquilibriumMuscle("m", F0, L0, LTS, math.radians(pennation_deg))
     mus.set_max_contraction_velocity(10.0)
+    mus.set_fiber_damping(muscles.DAMPING)  # the model's (OpenSim's default is 0.1)
     mus.addNewPathPoint("o", model.getGround(), osim.Vec3(0))
     mus.addNewPathPoint("i", body, osim.Vec3(0))
     model.addForce(mus)
@@ -166,8 +167,11 @@ def test_compliant_model_layout_and_parameters():
     p = model.muscle_params
     i = model.muscle_names.index("gas_l")
     assert (p.max_isometric_force[i], p.optimal_fiber_length[i], p.tendon_slack_length[i]) == pytest.approx(
-        OSIM_MUSCLES["gas"][:3])
+        GAIT_MUSCLES["gas"][:3])
     assert math.degrees(p.pennation[i]) == pytest.approx(OSIM_MUSCLES["gas"][3])
+    # gait10dof18musc's values but the calibrated calf slack lengths
+    assert p.tendon_slack_length[i] == pytest.approx(OSIM_MUSCLES["gas"][2] * SLACK_CALIBRATION["gas"])
+    assert p.tendon_slack_length[model.muscle_names.index("vas_r")] == pytest.approx(OSIM_MUSCLES["vas"][2])
     # the mirror pairs both states of each muscle
     a, f = model.state_index("act", "gas_r"), model.state_index("fibre", "gas_r")
     mir = model.mirror.state

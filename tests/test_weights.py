@@ -181,3 +181,22 @@ def test_a_local_search_run_exports_its_intervals_and_the_source_says_which_weig
     w, source = weights_module.resolve_weights("J11", "compliant")
     assert list(w) == summary["w"]
     assert source == "identified (j11_compliant.json; not determined by the data: w1_com_bos, w3_jerk_x)"
+
+
+def test_weights_identified_on_an_older_model_say_so(tmp_path, monkeypatch):
+    """A record carries the model revision it was identified on; a packaged file from an
+    older revision (or one written before revisions, taken as 1) says so in its source."""
+    import mjgait.weights as weights_module
+    from mjgait.variants import MODEL_REVISION
+
+    run = _run_folder(tmp_path, finished=True)
+    record = run_weights(run, {**CHECK, "weights": [5.5, 6.5, 7.5, 8.5]}, "x")
+    assert record["model_revision"] == MODEL_REVISION
+    path = tmp_path / "j11_compliant.json"
+    monkeypatch.setattr(weights_module, "packaged_file", lambda cost, variant: path)
+    path.write_text(json.dumps(record))
+    assert "model revision" not in weights_module.resolve_weights("J11", "compliant")[1]
+    old = {k: v for k, v in record.items() if k != "model_revision"}
+    path.write_text(json.dumps(old))
+    assert weights_module.resolve_weights("J11", "compliant")[1] == (
+        f"identified (j11_compliant.json; identified on model revision 1, the model is now {MODEL_REVISION})")
