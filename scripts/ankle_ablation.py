@@ -5,6 +5,8 @@ and shin tendons' slack lengths, the joints' viscous damping, the fibres' dampin
 solved from the library gait and from scratch (the lower converged J kept) and scored on the
 ankle's landmarks beside the data's.
 Writes ablation.json and ablation.md; with --docs, the table into that Markdown file.
+Each edit applies on top of the model as built now: the table in docs/realism.md was measured
+on model revision 1, whose last two rows together are revision 2 (mjgait.variants.MODEL_REVISION).
 
     python scripts/ankle_ablation.py --reference ../shared/data/falisse2019_subject1_gait_cycle.csv \
         --out results/ankle_ablation [--only NAME,NAME] [--docs docs/realism.md]

@@ -43,6 +43,7 @@ OSIM = SHARED / "reference" / "opensim"
 MJGAIT = [sys.executable, "-c", "import sys; from mjgait.cli import main; sys.exit(main())"]
 
 
+
 def _timed(cmd: list[str], env: dict | None = None, cwd: Path | None = None,
            check: bool = True) -> tuple[float, subprocess.CompletedProcess]:
     t0 = time.perf_counter()
@@ -223,6 +224,7 @@ def commands(work: Path, quick: bool) -> dict:
     out["rigid_cold_25"] = _predict(work, "rigid_cold_25", "--variant", "rigid")
     if not quick:
         out["pattern_25"] = _predict(work, "pattern_25", "--start", "pattern")
+        out["pattern_25_serial"] = _predict(work, "pattern_25_serial", "--start", "pattern", "--processes", "1")
         out["rigid_pattern_25"] = _predict(work, "rigid_pattern_25", "--variant", "rigid", "--start", "pattern")
         out["pattern_50"] = _predict(work, "pattern_50", "--start", "pattern", "--intervals", "50")
     return out
@@ -353,6 +355,11 @@ def targets(report: dict) -> dict:
         put("warm re-solve <= 15 s (process)", warm["wall_process_s"], warm["wall_process_s"] <= 15)
         ratio = c["cold_25"]["wall_process_s"] / c["rigid_cold_25"]["wall_process_s"]
         put("elastic/rigid cold ratio <= 1.5", ratio, ratio <= 1.5)
+        if "pattern_25_serial" in c:
+            ratio = c["pattern_25_serial"]["wall_process_s"] / c["pattern_25"]["wall_process_s"]
+            same = c["pattern_25_serial"]["J"] == c["pattern_25"]["J"]
+            put("from scratch: cadence starts one after the other / side by side (same J: "
+                f"{'yes' if same else 'NO'})", ratio, same and ratio > 1.0)
         if "pattern_25" in c:
             ratio = c["pattern_25"]["wall_process_s"] / c["rigid_pattern_25"]["wall_process_s"]
             put("elastic/rigid ratio from scratch (--start pattern) <= 1.5", ratio, ratio <= 1.5)
@@ -378,6 +385,7 @@ COMMAND_ROWS = (
     ("warm_25_weights_x1.1", "`--guess` the 25-interval result, every weight x 1.1"),
     ("rigid_cold_25", "`--variant rigid`"),
     ("pattern_25", "`--start pattern` (from scratch)"),
+    ("pattern_25_serial", "the same, `--processes 1` (its two cadence starts one after the other)"),
     ("rigid_pattern_25", "`--variant rigid --start pattern`"),
     ("pattern_50", "`--start pattern --intervals 50`"),
 )
