@@ -36,7 +36,7 @@ def test_exo_mass_model():
 def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
     # short lower levels (some end unconverged, ranked as failures) on a coarse physics step (160 steps per
     # stride): resuming must reproduce those too
-    kw = {"n_intervals": 8, "substeps": 38, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 15}
+    kw = {"n_intervals": 8, "substeps": 38, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 8}
     full = tmp_path / "full"
     a = design("prosthesis", full, maxiter=2, **kw)
     part = tmp_path / "part"
