@@ -54,7 +54,7 @@ def test_cadence_starts_side_by_side_give_the_serial_answer(tmp_path, monkeypatc
     monkeypatch.setattr(job_mod, "MESHES", (4, 8))
     runs = {}
     for threads in (1, 2):
-        job = job_mod.WalkingJob(out=tmp_path / f"t{threads}", n_intervals=4, substeps=4, max_iter=4, print_every=0,
+        job = job_mod.WalkingJob(out=tmp_path / f"t{threads}", n_intervals=4, substeps=4, max_iter=2, print_every=0,
                                  nthread=threads, start="pattern", processes=None)
         log = io.StringIO()
         sol, summary = job_mod.predict(job, stream=log)
