@@ -353,11 +353,12 @@ def _pattern_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> 
     return guess.resampled(job.n_intervals)
 
 
-def _cadence_start(job: WalkingJob, model: Model | None, cost, factor: float | None, n0: int, n1: int, stages: str,
-                   stream) -> dict:
+def _cadence_start(job: WalkingJob, model: Model | None, cost, factor: float | None, n0: int, n1: int,
+                   stages: tuple[str, str], stream) -> dict:
     """One of CADENCE_STARTS: the stride pattern tracked on ``n0`` intervals at the cadence
     ``factor`` (None: free), then the predictive problem solved from it on ``n1``; what was
-    tried, with the predictive Solution under ``"_solution"``.  ``model`` None: the job's."""
+    tried, with the predictive Solution under ``"_solution"``.  ``stages``: the two stages'
+    progress labels; ``model`` None: the job's."""
     model = job.model() if model is None else model
     fixed = None if factor is None else factor * half_cycle_time(job.speed)
     what = "cadence free" if fixed is None else f"half cycle {fixed:.3f} s"
