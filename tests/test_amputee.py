@@ -4,6 +4,8 @@ socket cost terms' gradients, and bad input."""
 
 from __future__ import annotations
 
+import io
+
 import mujoco
 import numpy as np
 import pytest
@@ -322,3 +324,28 @@ def test_the_table_gives_the_metabolic_increase_by_two_models():
            "metabolic_increase_pct_by_model": {"bhargava2004": 12.4, "umberger2003": -3.2}}
     assert _increase(row) == "+12 % (bhargava2004) / -3 % (umberger2003)"
     assert _increase({"metabolic_increase_pct": -20.2}) == "-20 %"  # a row from before the choice
+
+
+def test_every_case_keeps_the_converged_start_of_lowest_j_and_reports_both(tmp_path, monkeypatch):
+    """The study's two starts: the lower J wins only among converged solves; the table shows both."""
+    from mjgait.studies import amputee
+
+    results = {"half_cycle": (True, 1.19), "built_in": (False, 1.05)}  # the lower J did not converge
+
+    def fake_predict(job, cost_name, **kw):
+        ok, J = results[job.out.name]
+        return None, {"success": ok, "status": 0, "iterations": 7, "cost": {"total": J}, "stride_frequency_hz": 0.9,
+                      "gait": {"metabolic_rate_w": 200.0}}
+
+    def job(name, variant, start):
+        return amputee.WalkingJob(out=tmp_path / name / start, variant=variant, stride="full")
+
+    monkeypatch.setattr(amputee, "predict", fake_predict)
+    row = amputee._from_starts(job, "J_A4", "amputee", "J_A4", None, io.StringIO())
+    assert row["start"] == "half_cycle" and row["J"] == 1.19
+    assert row["starts"]["built_in"] == {"success": False, "J": 1.05, "iterations": 7, "stride_frequency_hz": 0.9}
+    assert amputee._starts(row) == "1.1900 (half-cycle; built-in 1.0500 (not converged))"
+    results["built_in"] = (True, 1.05)
+    row = amputee._from_starts(job, "J_A4", "amputee", "J_A4", None, io.StringIO())
+    assert row["start"] == "built_in" and amputee._kept_solution(tmp_path, {"J_A4": row}, "J_A4") == (
+        tmp_path / "J_A4" / "built_in" / "solution.npz")

@@ -3,9 +3,11 @@
 The right leg is amputated below the knee (mjgait.variants.transtibial_amputation: 15
 muscles, 10 DOF, rigid socket, spring-damper "ankle" with end stops); full stride, no
 symmetry, 1.25 m/s, 30 intervals (the seed's 31 nodes).  Every amputee cost J_A1-J_A5
-(Table S-5 weights) is solved from the built-in start: an able-bodied symmetric half
-cycle (J11) mirrored into a full stride and mapped onto the amputee.  The able-bodied
-model walks the same full-stride J_A4 problem for the metabolic comparison, and the
+(Table S-5 weights) is solved from two starts, the converged solve of lowest J kept (both
+reported): an able-bodied symmetric half cycle (J11) mirrored into a full stride and mapped
+onto the amputee, and the variant's built-in full-stride start (:data:`STARTS`).  The
+able-bodied model walks the same full-stride J_A4 problem, from the same two starts, for the
+metabolic comparison, and the
 prosthesis's dorsiflexion stiffness is swept (J_A4, warm-started along the sweep).
 
 No amputee gait data is available here: the table reports the asymmetry measures a
@@ -31,6 +33,7 @@ from ..model import load_gait
 from ..ocp import Solution, solve
 from ..stride import Stride
 from ..variants import GAIT_VARIANTS, Prosthesis, amputee_variant
+from . import lowest_converged, other_starts
 from .jobs import WalkingJob, load_guess, predict, read_reference, write_outputs
 
 SPEED = 1.25  # m/s (seed ch. 5)
@@ -71,26 +74,20 @@ def run(out: Path, *, cases=CASES, reference: Path | None = None, n_intervals: i
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
-    def job(name, variant="amputee"):
-        return WalkingJob(out=out / name, speed=speed, n_intervals=n_intervals, variant=variant, stride="full",
-                          guess=half_dir, reference=reference, nthread=nthread, max_iter=max_iter, print_every=0,
-                          force=True)
+    def job(name, variant, start):
+        return WalkingJob(out=out / name / start, speed=speed, n_intervals=n_intervals, variant=variant, stride="full",
+                          guess=half_dir if start == "half_cycle" else None, reference=reference, nthread=nthread,
+                          max_iter=max_iter, print_every=0, force=True)
 
     half_dir = out / "half_cycle"
     if not (half_dir / "solution.npz").exists():
         print(f"able-bodied half cycle, J11 ({(n_intervals + 1) // 2} intervals, built-in guess)", file=stream, flush=True)
         predict(WalkingJob(out=half_dir, speed=speed, n_intervals=max(8, (n_intervals + 1) // 2), variant=BASE_VARIANT,
                            nthread=nthread, max_iter=max_iter, print_every=0, force=True), "J11")
-    rows = {}
-    print("able-bodied full stride, J_A4", file=stream, flush=True)
-    _, summ = predict(job("able_bodied", BASE_VARIANT), "J_A4")
-    rows["able_bodied"] = _row(summ, reference)
+    rows = {"able_bodied": _from_starts(job, "able_bodied", BASE_VARIANT, "J_A4", reference, stream)}
     for name in names:
-        print(f"amputee, {name}", file=stream, flush=True)
-        _, summ = predict(job(name), name)
-        rows[name] = _row(summ, reference)
+        rows[name] = _from_starts(job, name, "amputee", name, reference, stream)
         rows[name]["seed"] = SEED_TABLE_S4.get(name)
-        print("   ", _short(rows[name]), file=stream, flush=True)
     base_rate = rows["able_bodied"]["metabolic_rate_w_by_model"]
     for r in rows.values():
         r["metabolic_increase_pct_by_model"] = {n: 100.0 * (w / base_rate[n] - 1.0)
@@ -98,7 +95,8 @@ def run(out: Path, *, cases=CASES, reference: Path | None = None, n_intervals: i
         r["metabolic_increase_pct"] = r["metabolic_increase_pct_by_model"][r["metabolics"]]
     data = {"speed_m_s": speed, "n_intervals": n_intervals, "reference": None if reference is None else str(reference),
             "prosthesis": Prosthesis().__dict__, "rows": rows,
-            "sweep": _sweep(out, sweep, speed, n_intervals, max_iter, nthread, reference, stream) if sweep else {}}
+            "sweep": _sweep(out, _kept_solution(out, rows, "J_A4"), sweep, speed, n_intervals, max_iter, nthread,
+                            reference, stream) if sweep else {}}
     data["success"] = all(r["success"] for r in rows.values()) and all(r["success"] for r in data["sweep"].values())
     _figure(out, [n for n in ("able_bodied", *names)], data)
     with folder.staging() as staged:
@@ -108,15 +106,55 @@ def run(out: Path, *, cases=CASES, reference: Path | None = None, n_intervals: i
     return data
 
 
-def _sweep(out: Path, stiffness, speed, n_intervals, max_iter, nthread, reference, stream) -> dict:
+STARTS = ("half_cycle", "built_in")
+"""The starts of every solve of the study, the converged one of lowest J kept: the study's
+able-bodied J11 half cycle mirrored (started cold), and the variant's built-in full-stride
+start (:func:`mjgait.studies.jobs.full_stride_start`: the amputee's library gait; for the
+able-bodied model a half cycle of the same cost, mirrored and started warm)."""
+
+
+def _from_starts(job, name: str, variant: str, cost_name: str, reference, stream) -> dict:
+    """``cost_name`` on ``variant`` from each of :data:`STARTS` into ``out/name/<start>``: the
+    row of the converged solve of lowest J, with ``start`` (the kept one) and ``starts``
+    (every start's J and convergence)."""
+    tried, rows = {}, {}
+    for start in STARTS:
+        print(f"{name} ({variant} model, {cost_name}), from the {start.replace('_', '-')} start", file=stream,
+              flush=True)
+        _, summ = predict(job(name, variant, start), cost_name, stream=_Quiet())
+        tried[start] = {"success": bool(summ["success"]), "J": float(summ["cost"]["total"]),
+                        "iterations": int(summ["iterations"]), "stride_frequency_hz": summ["stride_frequency_hz"]}
+        rows[start] = _row(summ, reference)
+        print(f"    converged {tried[start]['success']}, J {tried[start]['J']:.6f}, "
+              f"{tried[start]['iterations']} iterations, {tried[start]['stride_frequency_hz']:.2f} Hz", file=stream,
+              flush=True)
+    kept = lowest_converged(tried)
+    row = rows[kept]
+    row.update(start=kept, starts=tried, J=tried[kept]["J"])
+    print("   ", _short(row), file=stream, flush=True)
+    return row
+
+
+class _Quiet:
+    """A stream that drops what it is given (the starts' stage lines; the study prints its own)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def _sweep(out: Path, first: Path | None, stiffness, speed, n_intervals, max_iter, nthread, reference,
+           stream) -> dict:
     """J_A4 at each dorsiflexion stiffness, each solve started from the previous one
-    (the first from the default prosthesis's J_A4 solution)."""
+    (the first from ``first``, the default prosthesis's J_A4 solution, where the study has it)."""
     from ..costs import make_cost  # noqa: PLC0415
     from ..weights import resolve_weights  # noqa: PLC0415
 
     values, _ = resolve_weights("J_A4", "amputee", None)
     cost = make_cost("J_A4", values or None)
-    start = Solution.load(out / "J_A4" / "solution.npz") if (out / "J_A4" / "solution.npz").exists() else None
+    start = Solution.load(first) if first is not None else None
     rows = {}
     for k in sorted(stiffness):
         model = amputee_model(k)
@@ -138,6 +176,11 @@ def _sweep(out: Path, stiffness, speed, n_intervals, max_iter, nthread, referenc
         print("   ", _short(rows[f"{k:g}"]), file=stream, flush=True)
         start = sol
     return rows
+
+
+def _kept_solution(out: Path, rows: dict, name: str) -> Path | None:
+    """The solution file of case ``name``'s kept start, None where the study has no such row."""
+    return out / name / rows[name]["start"] / "solution.npz" if name in rows else None
 
 
 def _row(summ: dict, reference) -> dict:
@@ -197,8 +240,8 @@ def _figure(out: Path, names, data) -> None:
               ("ankle_angle", "ankle angle (deg)")]
     amputee = load_gait(edits=GAIT_VARIANTS["amputee"])
     for i, name in enumerate(names):
-        path = out / name / "solution.npz"
-        if not path.exists():
+        path = _kept_solution(out, data["rows"], name)
+        if path is None or not path.exists():
             continue
         colour = f"C{i}"
         model = load_gait(edits=GAIT_VARIANTS["compliant"]) if name == "able_bodied" else amputee
@@ -253,25 +296,35 @@ def _increase(row: dict) -> str:
     return f"{first} ({row['metabolics']}) / {other:+.0f} % ({SECOND_METABOLICS})"
 
 
+def _starts(row: dict) -> str:
+    """'1.0466 (built-in; half-cycle 1.1948)', or '—' for a row from before the two starts."""
+    if "starts" not in row:
+        return "—"
+    others = other_starts(row["starts"], row["start"]).replace("_", "-")
+    return f"{row['J']:.4f} ({row['start'].replace('_', '-')}; {others})"
+
+
 def report(data: dict) -> str:
     """The study's Markdown tables: the costs beside the seed's Table S-4, the sweep."""
     ref = data.get("reference")
     lines = [f"Chapter 5, transtibial amputee (right) with a passive prosthesis, full stride, {data['n_intervals']} "
-             f"intervals, {data['speed_m_s']:g} m/s, from the built-in start.  Side r = prosthetic, l = intact.  "
+             f"intervals, {data['speed_m_s']:g} m/s, each solve from two starts (the able-bodied J11 half cycle "
+             "mirrored; the variant's built-in full-stride start), the converged one of lowest J kept.  "
+             "Side r = prosthetic, l = intact.  "
              "Metabolic increase against the able-bodied model on the same problem (J_A4), by the default metabolic "
              f"model and by {SECOND_METABOLICS}.", "",
-             "| cost | converged | CoT gross / net (J/m/kg) | metabolic vs able-bodied | stride f (Hz) | stance r / l "
+             "| cost | converged | J (kept start; the other) | CoT gross / net (J/m/kg) | metabolic vs able-bodied | stride f (Hz) | stance r / l "
              "(single support) (%) "
              "| step length r / l (m) | peak vGRF r / l (BW) | prosthesis ankle range (deg) | intact knee / hip range "
              "(deg) | socket peak force (BW) / moment (N·m) |" + (" E intact leg kin / GRF (SD) |" if ref else "")
              + " seed: E kin, E GRF, CoT (muscles only: cf. net), f |",
-             "|" + "---|" * (12 + (1 if ref else 0))]
+             "|" + "---|" * (13 + (1 if ref else 0))]
     for name, r in data["rows"].items():
         seed = ", ".join(f"{v:.2f}" for v in r["seed"]) if r.get("seed") else "—"
         e = f" {r['E_intact_kinematics_sd']:.2f} / {r['E_intact_grf_sd']:.2f} |" if ref and "E_intact_kinematics_sd" in r \
             else (" — |" if ref else "")
         lines.append(
-            f"| {name} | {'yes' if r['success'] else 'NO'} | {r['cot_gross']:.2f} / {r['cot_net']:.2f} | "
+            f"| {name} | {'yes' if r['success'] else 'NO'} | {_starts(r)} | {r['cot_gross']:.2f} / {r['cot_net']:.2f} | "
             f"{_increase(r)} | {r['stride_frequency_hz']:.2f} | {_stance(r)} | {r['step_length_m_r']:.2f} / {r['step_length_m_l']:.2f} | "
             f"{r['peak_vertical_grf_bw']:.2f} / {r['peak_vertical_grf_bw_l']:.2f} | "
             + ("—" if name == "able_bodied" else f"{r['ankle_range_deg']:.0f}")
