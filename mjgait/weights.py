@@ -115,6 +115,9 @@ def resolve_weights(cost: str, variant: str, given: str | Sequence[float] | None
             loose = [i["name"] for i in ident.get("intervals", []) if not i.get("determined", True)]
             if loose:
                 notes.append(f"not determined by the data: {', '.join(loose)}")
+            combos = ident.get("directions")
+            if combos and combos["determined"] < combos["n"]:
+                notes.append(f"{combos['determined']} of {combos['n']} combinations determined")
             return w, f"identified ({'; '.join([packaged.name, *notes])})"
         return tuple(spec.default), "seed"
     if isinstance(given, str):

@@ -119,3 +119,23 @@ def test_process_pool_gives_the_serial_answer(tmp_path):
         par = local_search(Residuals(), LOWER, UPPER, tmp_path / "p", w0=[1.0, 1.0, 10.0], verbose=False,
                            executor=pool)
     assert par.w.tolist() == serial.w.tolist() and par.evaluations == serial.evaluations
+
+
+def test_a_sloppy_fit_names_the_one_combination_the_data_determine():
+    """r depends on ln w1 + ln w2 only (plus noise-sized residuals): neither weight is
+    determined, their product is — one direction of two, along (1, 1)/sqrt(2)."""
+    from mjgait.bilevel.local import directions, intervals
+
+    rng = np.random.default_rng(0)
+    m = 300
+    jac = np.zeros((m, 2))
+    jac[:20, :] = 1.0  # the first 20 residuals move with ln w1 + ln w2, equally
+    r = 0.05 * rng.standard_normal(m)
+    w = np.array([2.0, 3.0])
+    single = intervals(jac, r, w, ["w1", "w2"])
+    assert not any(iv["determined"] for iv in single)
+    got = directions(jac, r, ["w1", "w2"])
+    assert got["n"] == 2 and got["determined"] == 1
+    best, flat = got["directions"]
+    assert best["determined"] and best["ln_half_width"] < 0.1 and math.isinf(flat["ln_half_width"])
+    assert best["components"] == {"w1": pytest.approx(0.707, abs=1e-3), "w2": pytest.approx(0.707, abs=1e-3)}

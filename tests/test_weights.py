@@ -167,12 +167,13 @@ def test_a_local_search_run_exports_its_intervals_and_the_source_says_which_weig
     summary = json.loads((run / "summary.json").read_text())
     intervals = [{"name": n, "w": w, "determined": d} for n, w, d in
                  zip(("w1_com_bos", "w2_head_bos", "w3_jerk_x", "w4_jerk_z"), summary["w"], (False, True, False, True))]
-    summary.update(intervals=intervals, bounds=[[0.1] * 4, [2000.0] * 4], strategy="cma+local")
+    directions = {"n": 4, "determined": 1, "delta_e": 0.1, "level": 0.95, "directions": []}
+    summary.update(intervals=intervals, directions=directions, bounds=[[0.1] * 4, [2000.0] * 4], strategy="cma+local")
     (run / "summary.json").write_text(json.dumps(summary))
     record = run_weights(run, {**CHECK, "weights": summary["w"]}, "x")
     ident = record["identification"]
     assert ident["intervals"] == intervals and ident["bounds"] == [[0.1] * 4, [2000.0] * 4]
-    assert ident["strategy"] == "cma+local"
+    assert ident["strategy"] == "cma+local" and ident["directions"] == directions
     path = tmp_path / "j11_compliant.json"
     path.write_text(json.dumps(record))
     import mjgait.weights as weights_module
@@ -180,7 +181,8 @@ def test_a_local_search_run_exports_its_intervals_and_the_source_says_which_weig
     monkeypatch.setattr(weights_module, "packaged_file", lambda cost, variant: path)
     w, source = weights_module.resolve_weights("J11", "compliant")
     assert list(w) == summary["w"]
-    assert source == "identified (j11_compliant.json; not determined by the data: w1_com_bos, w3_jerk_x)"
+    assert source == ("identified (j11_compliant.json; not determined by the data: w1_com_bos, w3_jerk_x; "
+                      "1 of 4 combinations determined)")
 
 
 def test_weights_identified_on_an_older_model_say_so(tmp_path, monkeypatch):

@@ -35,7 +35,9 @@ other weights, stays within ``delta_e`` of its minimum: ln w_i +- sqrt(2 delta_e
 e* n/(m_eff - n) F(0.95; n, m_eff - n), m_eff the independent samples of the error
 (:data:`SAMPLES_PER_VARIABLE` per compared variable: the gait cycle's samples are not
 independent).  A weight whose interval spans less than a factor of 2 each way is
-reported as determined by the data.
+reported as determined by the data.  Where single weights are not, combinations may be
+(a "sloppy" model): the eigen-directions of H, each with its half-width, say how many
+combinations of the weights the data fix (:func:`directions`).
 """
 
 from __future__ import annotations
@@ -280,6 +282,7 @@ def _finish(res, current, ev: _Evaluator, state: LocalState, store: CheckpointSt
     local = {"stop": STOPS.get(res.status, str(res.status)), "status": int(res.status), "nfev": int(res.nfev),
              "njev": int(res.njev), "converged": bool(converged),
              "intervals": intervals(jac_ln, current["r"], w, settings["names"]),
+             "directions": directions(jac_ln, current["r"], settings["names"]),
              "options": {k: settings[k] for k in DEFAULTS}}
     records = [Record(g.batch, i, g.w, g.evaluation.e, g.evaluation.e, g.evaluation.success, g.evaluation.iterations,
                       g.evaluation.wall_s, g.evaluation.message) for i, g in enumerate(ev.new_log)]
@@ -305,24 +308,56 @@ def intervals(jac_ln: np.ndarray, r: np.ndarray, w: np.ndarray, names: Sequence[
     """Each weight's interval from the Gauss-Newton model of e (see the module docstring):
     ``[w exp(-a), w exp(a)]``, a = sqrt(2 delta_e (H^-1)_ii), H = 2 J'J in ln w; with
     ``determined`` when the interval spans less than a factor of 2 each way."""
-    from scipy.stats import f as f_dist  # noqa: PLC0415
-
     e = float(r @ r)
     n = jac_ln.shape[1]
-    m_eff = SAMPLES_PER_VARIABLE * 5  # five compared variables (mjgait.metrics.gait_residuals)
-    delta_e = e * n / (m_eff - n) * float(f_dist.ppf(level, n, m_eff - n))
-    H = 2.0 * jac_ln.T @ jac_ln
-    try:
-        cov = np.linalg.pinv(H, rcond=1e-12)
-    except np.linalg.LinAlgError:
-        cov = np.full((n, n), np.inf)
+    delta_e = _delta_e(e, n, level)
+    var = _profile_variances(2.0 * jac_ln.T @ jac_ln)
     out = []
     for i, name in enumerate(names):
-        a = math.sqrt(max(2.0 * delta_e * cov[i, i], 0.0)) if np.isfinite(cov[i, i]) else math.inf
+        a = math.sqrt(2.0 * delta_e * var[i]) if np.isfinite(var[i]) else math.inf
         lo_w, hi_w = float(w[i] * math.exp(-a)), float(w[i] * math.exp(a)) if a < 700 else math.inf
         out.append({"name": name, "w": float(w[i]), "lower": lo_w, "upper": hi_w, "ln_half_width": a,
                     "determined": bool(a < math.log(2.0)), "delta_e": delta_e, "level": level})
     return out
 
 
-__all__ = ["DEFAULTS", "LocalState", "Logged", "intervals", "local_search"]
+def directions(jac_ln: np.ndarray, r: np.ndarray, names: Sequence[str], level: float = 0.95) -> dict[str, Any]:
+    """What the data determine when single weights are not: the eigen-directions of the same
+    Gauss-Newton H (in ln w), each with its half-width sqrt(2 delta_e / lambda) along the unit
+    direction and its largest components; ``determined`` counts those narrower than ln 2 (a
+    factor of 2 along the direction), of ``n`` in all.  Sorted best-determined first."""
+    e = float(r @ r)
+    n = jac_ln.shape[1]
+    delta_e = _delta_e(e, n, level)
+    lam, vec = np.linalg.eigh(2.0 * jac_ln.T @ jac_ln)
+    rows = []
+    for k in np.argsort(lam)[::-1]:
+        a = math.sqrt(2.0 * delta_e / lam[k]) if lam[k] > 0 else math.inf
+        v = vec[:, k] * (1.0 if vec[np.argmax(np.abs(vec[:, k])), k] > 0 else -1.0)
+        top = np.argsort(np.abs(v))[::-1][:3]
+        rows.append({"ln_half_width": a, "determined": bool(a < math.log(2.0)),
+                     "components": {names[i]: round(float(v[i]), 3) for i in top}})
+    return {"n": n, "determined": sum(d["determined"] for d in rows), "delta_e": delta_e, "level": level,
+            "directions": rows}
+
+
+def _profile_variances(H: np.ndarray) -> np.ndarray:
+    """diag(H^-1), infinite for a weight with a part in H's null space (eigenvalues below
+    1e-12 of the largest): e does not change along that direction, so profiling over the
+    other weights leaves this one free.  (A pseudo-inverse would call it determined.)"""
+    lam, vec = np.linalg.eigh(H)
+    null = lam <= 1e-12 * max(float(lam.max()), 0.0) if lam.size else lam.astype(bool)
+    var = (vec[:, ~null] ** 2) @ (1.0 / lam[~null])
+    free = np.any(np.abs(vec[:, null]) > 1e-6, axis=1) if null.any() else np.zeros(len(lam), bool)
+    return np.where(free | ~np.isfinite(var), np.inf, var)
+
+
+def _delta_e(e: float, n: int, level: float) -> float:
+    """The F-test threshold of e (the module docstring)."""
+    from scipy.stats import f as f_dist  # noqa: PLC0415
+
+    m_eff = SAMPLES_PER_VARIABLE * 5  # five compared variables (mjgait.metrics.gait_residuals)
+    return e * n / (m_eff - n) * float(f_dist.ppf(level, n, m_eff - n))
+
+
+__all__ = ["DEFAULTS", "LocalState", "Logged", "directions", "intervals", "local_search"]

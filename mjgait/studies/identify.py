@@ -632,6 +632,8 @@ def run_weights(out: Path, check: dict, command: str, evaluation: tuple[int, int
                  "strategy": summary.get("strategy")}
         if summary.get("intervals"):  # the local search's: which weights the data determine, and how well
             ident["intervals"] = summary["intervals"]
+        if summary.get("directions"):  # ... and which combinations of them
+            ident["directions"] = summary["directions"]
     else:
         rows = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines() if line.strip()]
         done = [r for r in rows if r["success"] and r["e"] is not None]
@@ -745,7 +747,8 @@ def _estimates(res, w_true: np.ndarray | None) -> dict:
     local = {}
     if res.local is not None:
         estimate = "local least squares"
-        local = {"stop": res.local["stop"], "intervals": res.local["intervals"], "local": res.local}
+        local = {"stop": res.local["stop"], "intervals": res.local["intervals"],
+                 "directions": res.local.get("directions"), "local": res.local}
     out = {"w": w.tolist(), "e": float(res.mean_e if use_mean else res.e),
            "runs": res.runs, "chosen_run": res.chosen_run, **local,
            "estimate": estimate,
