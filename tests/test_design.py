@@ -34,9 +34,10 @@ def test_exo_mass_model():
 
 @pytest.mark.slow
 def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
-    # short lower levels (some end unconverged, ranked as failures) on a coarse physics step (160 steps per
-    # stride): resuming must reproduce those too
-    kw = {"n_intervals": 8, "substeps": 38, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 8}
+    # short lower levels (some end unconverged, ranked as failures) on a coarse mesh (15 intervals of 20 physics
+    # steps; its start from the amputee library gait converges in ~100 iterations, on 8 intervals in ~340):
+    # resuming must reproduce those too
+    kw = {"n_intervals": 15, "substeps": 20, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 8}
     full = tmp_path / "full"
     a = design("prosthesis", full, maxiter=2, **kw)
     part = tmp_path / "part"
