@@ -20,6 +20,7 @@ able-bodied data for the intact (left) leg only, where a reference is given.
 
 from __future__ import annotations
 
+import io
 import sys
 from pathlib import Path
 
@@ -121,7 +122,7 @@ def _from_starts(job, name: str, variant: str, cost_name: str, reference, stream
     for start in STARTS:
         print(f"{name} ({variant} model, {cost_name}), from the {start.replace('_', '-')} start", file=stream,
               flush=True)
-        _, summ = predict(job(name, variant, start), cost_name, stream=_Quiet())
+        _, summ = predict(job(name, variant, start), cost_name, stream=io.StringIO())  # the study prints its own
         tried[start] = {"success": bool(summ["success"]), "J": float(summ["cost"]["total"]),
                         "iterations": int(summ["iterations"]), "stride_frequency_hz": summ["stride_frequency_hz"]}
         rows[start] = _row(summ, reference)
@@ -133,16 +134,6 @@ def _from_starts(job, name: str, variant: str, cost_name: str, reference, stream
     row.update(start=kept, starts=tried, J=tried[kept]["J"])
     print("   ", _short(row), file=stream, flush=True)
     return row
-
-
-class _Quiet:
-    """A stream that drops what it is given (the starts' stage lines; the study prints its own)."""
-
-    def write(self, text: str) -> int:
-        return len(text)
-
-    def flush(self) -> None:
-        pass
 
 
 def _sweep(out: Path, first: Path | None, stiffness, speed, n_intervals, max_iter, nthread, reference,
