@@ -329,10 +329,10 @@ def directions(jac_ln: np.ndarray, r: np.ndarray, names: Sequence[str], level: f
     e = float(r @ r)
     n = jac_ln.shape[1]
     delta_e = _delta_e(e, n, level)
-    lam, vec = np.linalg.eigh(2.0 * jac_ln.T @ jac_ln)
+    lam, vec, null = _spectrum(2.0 * jac_ln.T @ jac_ln)
     rows = []
     for k in np.argsort(lam)[::-1]:
-        a = math.sqrt(2.0 * delta_e / lam[k]) if lam[k] > 0 else math.inf
+        a = math.inf if null[k] else math.sqrt(2.0 * delta_e / lam[k])
         v = vec[:, k] * (1.0 if vec[np.argmax(np.abs(vec[:, k])), k] > 0 else -1.0)
         top = np.argsort(np.abs(v))[::-1][:3]
         rows.append({"ln_half_width": a, "determined": bool(a < math.log(2.0)),
@@ -341,15 +341,21 @@ def directions(jac_ln: np.ndarray, r: np.ndarray, names: Sequence[str], level: f
             "directions": rows}
 
 
-def _profile_variances(H: np.ndarray) -> np.ndarray:
-    """diag(H^-1), infinite for a weight with a part in H's null space (eigenvalues below
-    1e-12 of the largest): e does not change along that direction, so profiling over the
-    other weights leaves this one free.  (A pseudo-inverse would call it determined.)"""
+def _spectrum(H: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """H's eigenvalues, eigenvectors (columns) and which eigenvalues count as zero (at most
+    1e-12 of the largest): the one null-space rule of :func:`intervals` and :func:`directions`."""
     lam, vec = np.linalg.eigh(H)
-    null = lam <= 1e-12 * max(float(lam.max()), 0.0) if lam.size else lam.astype(bool)
+    return lam, vec, lam <= 1e-12 * max(float(lam.max()), 0.0)
+
+
+def _profile_variances(H: np.ndarray) -> np.ndarray:
+    """diag(H^-1), infinite for a weight with a part in H's null space: e does not change
+    along that direction, so profiling over the other weights leaves this one free.  (A
+    pseudo-inverse would call it determined.)"""
+    lam, vec, null = _spectrum(H)
     var = (vec[:, ~null] ** 2) @ (1.0 / lam[~null])
-    free = np.any(np.abs(vec[:, null]) > 1e-6, axis=1) if null.any() else np.zeros(len(lam), bool)
-    return np.where(free | ~np.isfinite(var), np.inf, var)
+    free = np.any(np.abs(vec[:, null]) > 1e-6, axis=1)
+    return np.where(free, np.inf, var)
 
 
 def _delta_e(e: float, n: int, level: float) -> float:
