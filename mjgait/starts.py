@@ -55,8 +55,8 @@ def meshes(variant: str) -> list[int]:
 
 def library_start(model: Model, variant: str, n_intervals: int, stride: str = "half") -> tuple[Guess, dict] | None:
     """The library gait of ``variant`` nearest to ``n_intervals`` (the finer one of two
-    equally near), resampled onto ``n_intervals`` (with its multipliers where the mesh is
-    its own), and what the library says of it; None where the library has no gait for the
+    equally near) as a start on its own mesh, multipliers and steps included (a solve on
+    another mesh carries it over: :mod:`mjgait.ocp.remesh`), and what the library says of it; None where the library has no gait for the
     variant and ``stride`` ('half' or 'full').  ModelError where the entry does not fit
     the model (regenerate the library)."""
     available = meshes(variant)
@@ -70,5 +70,4 @@ def library_start(model: Model, variant: str, n_intervals: int, stride: str = "h
         raise ModelError(f"the start library's {path.name} does not fit model variant '{variant}' as built now "
                          f"(its states or actuators differ): regenerate it with scripts/build_starts.py")
     info = {**sol.meta.get("start", {}), "file": path.name, "n_intervals": n0, "J": sol.cost}
-    guess = sol.as_guess(with_multipliers=n0 == n_intervals).resampled(n_intervals)
-    return guess, info
+    return sol.as_guess(with_multipliers=True), info

@@ -51,15 +51,15 @@ def test_a_library_entry_is_still_a_solution_of_its_problem(path):
     ms.close()
 
 
-def test_library_start_resamples_and_refuses_a_model_it_does_not_fit():
+def test_library_start_is_the_nearest_entry_on_its_own_mesh_and_refuses_a_model_it_does_not_fit():
     from mjgait.errors import ModelError
 
     model = load_gait(edits=GAIT_VARIANTS["compliant"])
     guess, info = library_start(model, "compliant", 10)
-    assert guess.U.shape[0] == 10 and guess.multipliers is None  # another mesh: primal only
-    assert info["n_intervals"] in meshes("compliant") and "candidates" in info
-    same, _ = library_start(model, "compliant", 25)
-    assert same.multipliers is not None  # its own mesh: the dual point too
+    assert info["n_intervals"] == 25 and "candidates" in info  # the nearest entry
+    # as it is, steps and multipliers included: a solve on 10 intervals carries it over (test_remesh.py)
+    assert guess.U.shape[0] == 25 and guess.multipliers is not None and guess.steps.shape == (151, model.nx)
+    assert library_start(model, "compliant", 60)[1]["n_intervals"] == 50
     assert library_start(model, "no-such-variant", 25) is None
     with pytest.raises(ModelError, match="build_starts"):
         library_start(load_gait(edits=GAIT_VARIANTS["rigid"]), "compliant", 25)

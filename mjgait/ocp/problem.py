@@ -85,12 +85,15 @@ class SignalBound:
 @dataclass(frozen=True)
 class Guess:
     """Node states X (N+1, nx), interval controls U (N, nu) and final time T; optionally
-    the multipliers of a previous solve of the same NLP layout (for dual warm starts)."""
+    the multipliers of a previous solve of the same NLP layout (for dual warm starts) and
+    the states at every physics step of the trajectory, ``steps`` (N S + 1, nx), which let
+    a transcription on another mesh start on that very trajectory (:mod:`.remesh`)."""
 
     X: np.ndarray
     U: np.ndarray
     T: float
     multipliers: dict[str, np.ndarray] | None = None
+    steps: np.ndarray | None = None
 
     def check(self, model: Model, n_intervals: int) -> None:
         X, U = np.asarray(self.X), np.asarray(self.U)
@@ -103,7 +106,8 @@ class Guess:
             raise ConfigError(f"guess final time must be positive, got {self.T}")
 
     def resampled(self, n_intervals: int) -> Guess:
-        """The same trajectory on another grid (linear in time; controls held)."""
+        """The nodes interpolated linearly in time onto another grid (controls held), primal
+        only; a transcription carries a guess with ``steps`` over more exactly (:mod:`.remesh`)."""
         N0 = self.U.shape[0]
         if n_intervals == N0:
             return self

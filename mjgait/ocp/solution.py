@@ -80,8 +80,11 @@ class Solution:
         return np.arange(samples.shape[0]) * self.dt, samples
 
     def as_guess(self, with_multipliers: bool = False) -> Guess:
+        """This trajectory as a start, with the states of every step (so that a solve on
+        another mesh starts on it) and, if asked, the multipliers."""
         mult = {k: v.copy() for k, v in self.multipliers.items()} if with_multipliers and self.multipliers else None
-        return Guess(X=self.X.copy(), U=self.U.copy(), T=float(self.T), multipliers=mult)
+        steps = np.vstack([self.samples[:, :self.X.shape[1]], self.X[-1:]])  # samples start with the state
+        return Guess(X=self.X.copy(), U=self.U.copy(), T=float(self.T), multipliers=mult, steps=steps)
 
     def summary(self) -> dict:
         return {

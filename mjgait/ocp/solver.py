@@ -289,6 +289,7 @@ def solve(problem: Problem | MultipleShooting, guess: Guess, *, options: dict | 
 
 def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, callback, stream, meta) -> Solution:
     stream = stream or sys.stdout
+    guess = ms.initial_guess(guess)  # a guess on another mesh carried over (mjgait.ocp.remesh)
     y0 = ms.initial_point(guess)
     lo, hi = ms.bounds()
     cl, cu = ms.constraint_bounds()
@@ -303,6 +304,8 @@ def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, ca
     mult = guess.multipliers
     dual = warm and bool(mult) and all(k in mult and len(mult[k]) == n
                                        for k, n in (("g", ms.m), ("x_L", ms.n), ("x_U", ms.n)))
+    if dual:
+        mult = ms.complete_multipliers(y0, mult)
     hessian = opts["hessian_approximation"]
     if hessian == BLOCK_BFGS and not dual:
         hessian = opts["hessian_approximation"] = "limited-memory"  # see BLOCK_BFGS: needs a dual warm start

@@ -23,6 +23,7 @@ from ..costs import CostGrad, Trajectory
 from ..dynamics import IntervalDynamics, Intervals, Linearization
 from .hessian import BlockBFGS
 from .problem import Guess, Problem, default_state_scale
+from .remesh import remesh
 
 
 @dataclass
@@ -294,16 +295,46 @@ class MultipleShooting:
         return self.bfgs
 
     def _element_gradients(self, lin: Linearization, cost_local: np.ndarray, lagrange: np.ndarray,
-                           obj_factor: float) -> np.ndarray:
+                           obj_factor: float, ks=slice(None)) -> np.ndarray:
         """Each interval's part of the Lagrangian's gradient over its local variables
         (scaled), with the multipliers ``lagrange``: the cost's, its defect's and its
-        signal bounds' (the linear terms, x_{k+1} and periodicity, carry no curvature)."""
+        signal bounds' (the linear terms, x_{k+1} and periodicity, carry no curvature);
+        for the intervals ``ks`` (all)."""
         N, nx = self.N, self.nx
         lam = np.asarray(lagrange, float)
-        g = obj_factor * cost_local + np.einsum("kr,krz->kz", lam[:N * nx].reshape(N, nx) / self.sx, lin.dx_end)
+        defects = lam[:N * nx].reshape(N, nx)[ks] / self.sx
+        g = obj_factor * cost_local[ks] + np.einsum("kr,krz->kz", defects, lin.dx_end[ks])
         for col, scale, br in self._sb:
-            g += (lam[br] / scale)[:, None] * lin.dsamples[:, 0, col, :]
+            g += (lam[br[ks]] / scale)[:, None] * lin.dsamples[ks, 0, col, :]
         return g * self.s_local
+
+    def initial_guess(self, guess: Guess) -> Guess:
+        """``guess`` on this mesh: as it is where it has N intervals, else carried over by
+        :func:`.remesh.remesh` (exactly along its own steps where the grids coincide)."""
+        per = self.problem.periodicity
+        return remesh(guess, self.N, self.S, periodic_rows=0 if per is None else self.nx,
+                      signal_bounds=len(self._sb))
+
+    def complete_multipliers(self, y: np.ndarray, mult: dict) -> dict:
+        """``mult`` with its NaN defect multipliers (a node new to the mesh, :mod:`.remesh`)
+        filled in from the Lagrangian's stationarity in the node that defect ends on:
+        lambda_k = d(L without defect k)/dx_{k+1} - z_L + z_U, one backward pass at ``y``."""
+        g = np.array(mult["g"], dtype=float)
+        defects = g[:self.N * self.nx].reshape(self.N, self.nx)
+        missing = np.flatnonzero(np.isnan(defects).any(axis=1))
+        if missing.size == 0:
+            return mult
+        lin, _ = self.linearize(y)
+        _, local = self._gradient(y)
+        zl, zu = np.asarray(mult["x_L"], float), np.asarray(mult["x_U"], float)
+        for k in missing[::-1]:  # node k+1 < N: its own interval k+1 is complete already
+            if k + 1 >= self.N or np.isnan(defects[k + 1]).any():
+                raise ValueError(f"defect {k}'s multiplier cannot be completed: the next is unknown")
+            elem = self._element_gradients(lin, local, g, 1.0, ks=[k + 1])[0]
+            idx = self.iX[k + 1]
+            defects[k] = elem[:self.nx] - zl[idx] + zu[idx]
+            g[k * self.nx:(k + 1) * self.nx] = defects[k]
+        return {**mult, "g": g}
 
     def _hessian_block_bfgs(self, y: np.ndarray, lagrange: np.ndarray, obj_factor: float) -> np.ndarray:
         """Update the block BFGS model with the step to ``y`` and return its values."""

@@ -158,7 +158,7 @@ def _sweep(out: Path, first: Path | None, stiffness, speed, n_intervals, max_ite
             guess, warm = start.as_guess(with_multipliers=True), True
         prob = job.problem(model, cost, name=f"J_A4, prosthesis {k:g} N m/rad")
         print(f"sweep: dorsiflexion stiffness {k:g} N m/rad", file=stream, flush=True)
-        sol = solve(prob, guess.resampled(n_intervals), warm=warm, nthread=nthread, print_every=0,
+        sol = solve(prob, guess, warm=warm, nthread=nthread, print_every=0,
                     options={"max_iter": max_iter}, meta={"problem": prob.name})
         summ = write_outputs(job, sol, model, {"cost_name": "J_A4", "weights": list(values),
                                                "prosthesis_dorsiflexion_stiffness": k},

@@ -117,8 +117,8 @@ class DeviceEvaluation:
         sol = None
         for path in [p for p in (warm_start, self.start) if p]:
             start = Solution.load(Path(path))
-            guess = start.as_guess(with_multipliers=start.n_intervals == self.n_intervals)
-            sol = solve(prob, guess.resampled(self.n_intervals), warm=True, nthread=self.nthread, print_every=0,
+            guess = start.as_guess(with_multipliers=True)  # on another mesh, the solve carries it over
+            sol = solve(prob, guess, warm=True, nthread=self.nthread, print_every=0,
                         options={"max_iter": self.max_iter},
                         meta={self.device: [float(v) for v in w], "started_from": str(path)})
             iterations += sol.iterations

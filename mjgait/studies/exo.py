@@ -64,7 +64,7 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
                                name=label)
         # warm (primal): a cold start's barrier pushes the mirrored optimum away, and the full
         # stride then settled in a slower, higher-J gait (0.79 Hz, J 3.07 against 2.58 warm)
-        sol = solve(prob, guess.resampled(n_intervals), warm=True, print_every=0, options={"max_iter": max_iter},
+        sol = solve(prob, guess, warm=True, print_every=0, options={"max_iter": max_iter},
                     nthread=nthread, meta={"problem": label})
         sol.save(out / label / "solution.npz")
         return sol

@@ -184,14 +184,14 @@ class GaitFitness:
 
         def solve_from(path: str) -> Solution:
             start = Solution.load(Path(path))
-            guess = start.as_guess(with_multipliers=start.n_intervals == self.n_intervals)
+            guess = start.as_guess(with_multipliers=True)  # on another mesh, the solve carries it over
             warm = self.warm_max_iter is not None and path == warm_start and path != self.reference_start
             options = {"max_iter": self.warm_max_iter if warm else self.max_iter}
             if self.obj_change_tol is not None:
                 options["acceptable_obj_change_tol"] = self.obj_change_tol
             if self.max_wall_s is not None:
                 options["max_wall_time"] = float(self.max_wall_s)
-            return solve(prob, guess.resampled(self.n_intervals), warm=True, nthread=self.nthread, print_every=0,
+            return solve(prob, guess, warm=True, nthread=self.nthread, print_every=0,
                          options=options,
                          meta={"weights": [float(v) for v in w], "started_from": str(path)})
 

@@ -138,8 +138,9 @@ def _solution_path(path: Path) -> Path:
 
 
 def load_guess(path: Path, model: Model, n_intervals: int, full_stride: bool = False) -> Guess:
-    """A solution file as a start on ``n_intervals``; a solution of the same model with
-    its multipliers, one of another variant (its joints and actuators a superset of the
+    """A solution file as a start on ``n_intervals``: a solution of the same model as it
+    is, with its multipliers (on another mesh the solve carries it over exactly,
+    :mod:`mjgait.ocp.remesh`); one of another variant (its joints and actuators a superset of the
     model's) mapped by state label (fibre lengths from static equilibrium, no
     multipliers).  For a full stride (``full_stride``) a half-cycle solution is continued
     by its mirror image first; a full stride cannot start a half cycle."""
@@ -165,10 +166,11 @@ def load_guess(path: Path, model: Model, n_intervals: int, full_stride: bool = F
     if U is None or not (same or known <= set(labels)):
         raise ConfigError(f"guess {path} belongs to another model (nx {sol.X.shape[1]}, nu {sol.U.shape[1]}; "
                           f"this model has nx {model.nx}, nu {model.nu})")
-    if same:
-        guess = sol.as_guess(with_multipliers=True).resampled(n_intervals)
-    else:
-        guess = Guess(X=map_states(sol.X, labels, model), U=U, T=float(sol.T)).resampled(n_intervals)
+    if same:  # on its own mesh: the solve carries it over, multipliers and all (mjgait.ocp.remesh)
+        guess = sol.as_guess(with_multipliers=True)
+        guess.check(model, sol.n_intervals)
+        return guess
+    guess = Guess(X=map_states(sol.X, labels, model), U=U, T=float(sol.T)).resampled(n_intervals)
     guess.check(model, n_intervals)
     return guess
 
@@ -350,7 +352,7 @@ def _pattern_guess(job: WalkingJob, model: Model, cost, extra: dict, stream) -> 
     if len(meshes) > 2:
         extra["guess"] += ", then " + ", ".join(str(n) for n in meshes[1:-1]) + " intervals"
     print(f"stage {stages}/{stages}: predictive solve ({job.n_intervals} intervals)", file=stream, flush=True)
-    return guess.resampled(job.n_intervals)
+    return guess  # on the last stage's mesh: the solve carries it over (mjgait.ocp.remesh)
 
 
 def _cadence_start(job: WalkingJob, model: Model | None, cost, factor: float | None, n0: int, n1: int,
@@ -431,7 +433,7 @@ def _stage(job: WalkingJob, model: Model, cost, guess: Guess, n: int, label: str
     """One predictive stage of the built-in start on ``n`` intervals (coarse tolerances)."""
     print(f"{label}: predictive solve on {n} intervals", file=stream, flush=True)
     prob = walking_problem(model, cost, speed=job.speed, n_intervals=n, name=f"predictive, {n} intervals")
-    return solve(prob, guess.resampled(n), warm=True, nthread=job.nthread, print_every=job.print_every,
+    return solve(prob, guess, warm=True, nthread=job.nthread, print_every=job.print_every,
                  options={"max_iter": job.max_iter, **COARSE_OPTIONS, **job.options}, stream=stream,
                  meta={"stage": f"mesh {n}"})
 
