@@ -21,6 +21,7 @@ from .metrics import GROUP_SD, SdPolicy, sd_policy
 from .model import Model, swap_side
 from .ocp import Guess, NodeBounds, Periodicity, Problem, default_state_scale
 from .ocp import substeps_for as ocp_substeps_for
+from .ocp.remesh import remap_controls
 from .reference import GaitCycle, periodic_interp
 from .stride import STANCE_THRESHOLD_N, Stride, is_full_stride, stance_mask, support_phases
 
@@ -531,7 +532,9 @@ def map_states(X: np.ndarray, source: Model | Sequence[str], target: Model) -> n
 def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
     """A full-stride guess from a half-cycle solution (or Guess): its nodes and controls
     followed by their mirror image (pelvis advanced), mapped by name onto ``target``'s
-    states and actuators (e.g. a model with devices; new actuators start at control 0)."""
+    states and actuators (e.g. a model with devices; new actuators start at control 0).
+    A full-stride solution onto a model with the same states keeps its multipliers
+    (:func:`mjgait.ocp.remesh.remap_controls`)."""
     target = target or source
     if getattr(sol, "mirror_columns", None) is not None and is_full_stride(sol):
         X, U, T = sol.X, sol.U, sol.T
@@ -545,12 +548,15 @@ def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
         T = 2.0 * sol.T
     Xt = map_states(X, source, target)
     Ut = np.zeros((U.shape[0], target.nu))
-    for i, name in enumerate(target.actuator_names):
-        if name in source.actuator_names:
-            Ut[:, i] = U[:, source.actuator_names.index(name)]
-        else:
-            Ut[:, i] = np.clip(0.0, *target.mj.actuator_ctrlrange[i])
-    return Guess(X=Xt, U=Ut, T=float(T))
+    columns = [source.actuator_names.index(n) if n in source.actuator_names else None for n in target.actuator_names]
+    for i, j in enumerate(columns):
+        Ut[:, i] = U[:, j] if j is not None else np.clip(0.0, *target.mj.actuator_ctrlrange[i])
+    mult = None
+    if X is sol.X and getattr(sol, "multipliers", None) and source.state_labels == target.state_labels:
+        # a full stride of the same states (e.g. the model before a device was added): its
+        # multipliers carry over, the new actuators' 0, so that the solve starts dual-warm
+        mult = remap_controls(sol.multipliers, U.shape[0], source.nx, columns)
+    return Guess(X=Xt, U=Ut, T=float(T), multipliers=mult)
 
 
 def socket_loads(stride: Stride, side: str = "r", body_weight_n: float | None = None) -> dict:

@@ -75,3 +75,18 @@ def test_a_coarser_or_unaligned_mesh_gets_the_nodes_on_the_steps_without_multipl
         assert moved.U.shape[0] == 20 and moved.multipliers is None and moved.steps is None
     finally:
         ms.close()
+
+
+def test_multipliers_follow_the_actuators_onto_a_model_with_a_device():
+    from mjgait.ocp.remesh import remap_controls
+
+    N, nx = 3, 2
+    zl = np.arange((N + 1) * nx + N * 2 + 1, dtype=float)  # nodes 0..7, controls (3 x 2) 8..13, T 14
+    mult = {"g": np.ones(N * nx + nx), "x_L": zl, "x_U": -zl}
+    out = remap_controls(mult, N, nx, [1, None, 0])  # the source's 2nd, a new device, the source's 1st
+    U = out["x_L"][(N + 1) * nx:-1].reshape(N, 3)
+    np.testing.assert_array_equal(U, [[9, 0, 8], [11, 0, 10], [13, 0, 12]])
+    np.testing.assert_array_equal(out["x_L"][:(N + 1) * nx], zl[:(N + 1) * nx])
+    assert out["x_L"][-1] == 14 and out["x_U"][-1] == -14 and "hessian" not in out
+    np.testing.assert_array_equal(out["g"], mult["g"])
+    assert remap_controls(mult, N, nx, [5, None]) is None  # no 6th actuator in the source

@@ -80,3 +80,29 @@ def _refined_multipliers(m: dict, N0: int, r: int, nx: int, nu: int, periodic_ro
     if m.get("hessian") is not None:  # each interval's curvature shared among its r parts
         out["hessian"] = np.repeat(np.asarray(m["hessian"], float), r, axis=0) / r
     return out
+
+
+def remap_controls(mult: dict, n_intervals: int, nx: int, source: list[int | None]) -> dict | None:
+    """Multipliers of a solve with other actuators, onto a model whose actuator ``i`` was the
+    source's ``source[i]`` (None: new, its bound multipliers 0) and whose states are the
+    source's: the constraint multipliers stay; the Hessian model's blocks, sized by the
+    actuators, are left to start afresh.  None where the lengths do not fit."""
+    N = int(n_intervals)
+    zl, zu = (np.asarray(mult.get(k, ()), float) for k in ("x_L", "x_U"))
+    n_nodes = (N + 1) * nx
+    nu0 = (len(zl) - n_nodes - 1) / N
+    if "g" not in mult or len(zu) != len(zl) or nu0 != int(nu0) or nu0 < 1:
+        return None
+    known = [i for i in source if i is not None]
+    if known and max(known) >= nu0:
+        return None
+
+    def controls(z: np.ndarray) -> np.ndarray:
+        zu0 = z[n_nodes:-1].reshape(N, int(nu0))
+        out = np.zeros((N, len(source)))
+        for i, j in enumerate(source):
+            if j is not None:
+                out[:, i] = zu0[:, j]
+        return np.concatenate([z[:n_nodes], out.ravel(), z[-1:]])
+
+    return {"g": np.asarray(mult["g"], float).copy(), "x_L": controls(zl), "x_U": controls(zu)}

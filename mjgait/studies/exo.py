@@ -81,7 +81,7 @@ def run(out: Path, *, cases=tuple(CASES), n_intervals: int = 50, speed: float = 
         print(f"{case}: {limit:g} N m/kg on {'+'.join(sides)}", file=stream, flush=True)
         if sides in solved:  # the smaller device's gait is feasible here: same torque, controls rescaled
             smaller, prev = solved[sides]
-            guess = _rescaled_device_controls(prev.as_guess(), model, smaller / limit)
+            guess = _rescaled_device_controls(prev.as_guess(with_multipliers=True), model, smaller / limit)
         else:
             guess = full_stride_guess(base, base_model, model)
         sol = full_solve(model, guess, case)
