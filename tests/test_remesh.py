@@ -65,7 +65,7 @@ def test_a_coarser_or_unaligned_mesh_gets_the_nodes_on_the_steps_without_multipl
         guess = ms.initial_guess(fine.as_guess(with_multipliers=True))
         assert guess.multipliers is None  # averaged controls leave the optimum: old duals would not fit
         np.testing.assert_array_equal(guess.X, fine.X[::2])
-        np.testing.assert_allclose(guess.U, 0.5 * (fine.U[0::2] + fine.U[1::2]))
+        np.testing.assert_allclose(guess.U, 0.5 * (fine.U[0::2] + fine.U[1::2]))  # the mean of the steps' controls
     finally:
         ms.close()
     bare = Guess(X=fine.X, U=fine.U, T=fine.T)  # no steps: nodes interpolated linearly, as before
