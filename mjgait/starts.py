@@ -56,8 +56,8 @@ def meshes(variant: str) -> list[int]:
 def library_start(model: Model, variant: str, n_intervals: int, stride: str = "half") -> tuple[Guess, dict] | None:
     """The library gait of ``variant`` nearest to ``n_intervals`` (the finer one of two
     equally near) as a start on its own mesh, multipliers and steps included (a solve on
-    another mesh carries it over: :mod:`mjgait.ocp.remesh`), and what the library says of it; None where the library has no gait for the
-    variant and ``stride`` ('half' or 'full').  ModelError where the entry does not fit
+    another mesh carries it over: :mod:`mjgait.ocp.remesh`), and what the library says of
+    it; None where the library has no gait for the variant and ``stride`` ('half' or 'full').  ModelError where the entry does not fit
     the model (regenerate the library)."""
     available = meshes(variant)
     if not available or default_problem(variant)["stride"] != stride:

@@ -3,6 +3,8 @@ steps, with multipliers that satisfy the Lagrangian's stationarity at the new no
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -66,6 +68,12 @@ def test_a_coarser_or_unaligned_mesh_gets_the_nodes_on_the_steps_without_multipl
         assert guess.multipliers is None  # averaged controls leave the optimum: old duals would not fit
         np.testing.assert_array_equal(guess.X, fine.X[::2])
         np.testing.assert_allclose(guess.U, 0.5 * (fine.U[0::2] + fine.U[1::2]))  # the mean of the steps' controls
+    finally:
+        ms.close()
+    edited = dataclasses.replace(fine.as_guess(), X=fine.X * 1.01)  # stale steps: its nodes count
+    ms = _transcription(compliant, 25)
+    try:
+        np.testing.assert_array_equal(ms.initial_guess(edited).X, edited.resampled(25).X)
     finally:
         ms.close()
     bare = Guess(X=fine.X, U=fine.U, T=fine.T)  # no steps: nodes interpolated linearly, as before

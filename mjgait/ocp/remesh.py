@@ -44,10 +44,10 @@ def remesh(guess: Guess, n_intervals: int, substeps: int, *, periodic_rows: int,
     if N == N0:
         return guess
     steps = guess.steps
-    if steps is None or steps.shape[0] - 1 != N * substeps:
+    S0 = None if steps is None else (steps.shape[0] - 1) // N0
+    if steps is None or steps.shape[0] - 1 != N * substeps or not _steps_fit(guess, S0):
         return guess.resampled(N)
     X = steps[np.arange(N + 1) * substeps].copy()
-    S0 = (steps.shape[0] - 1) // N0
     per_step = np.repeat(np.asarray(guess.U, float), S0, axis=0)  # the control of every step
     U = per_step.reshape(N, substeps, -1).mean(axis=1)  # its own control inside one old interval
     mult = None
@@ -55,6 +55,13 @@ def remesh(guess: Guess, n_intervals: int, substeps: int, *, periodic_rows: int,
         mult = _refined_multipliers(guess.multipliers, N0, N // N0, X.shape[1], U.shape[1], periodic_rows,
                                     signal_bounds)
     return Guess(X=X, U=U, T=float(guess.T), multipliers=mult, steps=steps)
+
+
+def _steps_fit(guess: Guess, S0: int) -> bool:
+    """Whether ``guess.steps`` is the trajectory of its nodes (a guess whose nodes were edited
+    after :meth:`Solution.as_guess` keeps stale steps: then its nodes are what counts)."""
+    steps = guess.steps
+    return steps.shape[0] - 1 == S0 * guess.U.shape[0] and np.array_equal(steps[::S0], np.asarray(guess.X))
 
 
 def _refined_multipliers(m: dict, N0: int, r: int, nx: int, nu: int, periodic_rows: int, nsb: int) -> dict | None:

@@ -140,8 +140,8 @@ def _solution_path(path: Path) -> Path:
 def load_guess(path: Path, model: Model, n_intervals: int, full_stride: bool = False) -> Guess:
     """A solution file as a start on ``n_intervals``: a solution of the same model as it
     is, with its multipliers (on another mesh the solve carries it over exactly,
-    :mod:`mjgait.ocp.remesh`); one of another variant (its joints and actuators a superset of the
-    model's) mapped by state label (fibre lengths from static equilibrium, no
+    :mod:`mjgait.ocp.remesh`); one of another variant (its joints and actuators a superset
+    of the model's) mapped by state label (fibre lengths from static equilibrium, no
     multipliers).  For a full stride (``full_stride``) a half-cycle solution is continued
     by its mirror image first; a full stride cannot start a half cycle."""
     sol = Solution.load(_solution_path(path))
