@@ -218,7 +218,7 @@ AMPUTATED_MUSCLES = ("gas", "sol", "dor")
 """Muscles removed below the amputation (seed ch. 5): 15 muscles remain."""
 
 
-FOOT_REACH = (0.21, 0.065)
+FOOT_REACH = (0.21, 0.075)
 """m: the intact foot's sole reaches this far ahead of and behind the ankle (models/gait2d.xml:
 toe spheres' front, heel spheres' back), the longest keel and heel a prosthetic foot may have."""
 KEEL_STATIONS = 8
@@ -503,11 +503,12 @@ def amputee_variant(prosthesis: Prosthesis | None = None, side: str = "r",
     return edits + ((residual_limb_strength(side, residual),) if residual.strength else ())
 
 
-MODEL_REVISION = 2
+MODEL_REVISION = 3
 """Revision of the gait models' parameters; identified-weights files record the one they were
 identified on, and a weight's source says so where it is older.  1: hinge damping 0.5 N m s/rad
 (1 at the MTP), fibre damping 0.1, gait10dof18musc's calf slack lengths; 2 (issue 30): hinge
-damping 0.1 everywhere, fibre damping 0.05 and :data:`SLACK_CALIBRATION`."""
+damping 0.1 everywhere, fibre damping 0.05 and :data:`SLACK_CALIBRATION`; 3 (issue 30): the heel's
+contact spheres 1.55 cm further back, their posterior surface at the heel marker."""
 
 # Named variants a user can select on the command line.
 GAIT_VARIANTS = {

@@ -125,8 +125,8 @@
               <inertial pos="0.102708 -0 0.0308124" mass="1.2772" diaginertia="0.00150898 0.00441917 0.0042036"/>
               <geom class="bone" type="box" pos="0.09 -0 -0.005" size="0.1 0.04 0.015"/>
               <site name="heel_r" pos="-0.0204819 -0 0.0172884" class="marker"/>
-              <geom name="heel_med_r" class="foot" pos="0.02 0.012 0" size="0.025"/>
-              <geom name="heel_lat_r" class="foot" pos="0.02 -0.012 0" size="0.025"/>
+              <geom name="heel_med_r" class="foot" pos="0.0045 0.012 0" size="0.025"/>
+              <geom name="heel_lat_r" class="foot" pos="0.0045 -0.012 0" size="0.025"/>
               <geom name="mid_med_r" class="foot" pos="0.09 0.02 -0.01" size="0.015"/>
               <geom name="mid_lat_r" class="foot" pos="0.09 -0.03 -0.01" size="0.015"/>
               <geom name="met_med_r" class="foot" pos="0.165 0.03 -0.01" size="0.015"/>
@@ -182,8 +182,8 @@
               <inertial pos="0.102708 0 0.0308124" mass="1.2772" diaginertia="0.00150898 0.00441917 0.0042036"/>
               <geom class="bone" type="box" pos="0.09 0 -0.005" size="0.1 0.04 0.015"/>
               <site name="heel_l" pos="-0.0204819 0 0.0172884" class="marker"/>
-              <geom name="heel_med_l" class="foot" pos="0.02 -0.012 0" size="0.025"/>
-              <geom name="heel_lat_l" class="foot" pos="0.02 0.012 0" size="0.025"/>
+              <geom name="heel_med_l" class="foot" pos="0.0045 -0.012 0" size="0.025"/>
+              <geom name="heel_lat_l" class="foot" pos="0.0045 0.012 0" size="0.025"/>
               <geom name="mid_med_l" class="foot" pos="0.09 -0.02 -0.01" size="0.015"/>
               <geom name="mid_lat_l" class="foot" pos="0.09 0.03 -0.01" size="0.015"/>
               <geom name="met_med_l" class="foot" pos="0.165 -0.03 -0.01" size="0.015"/>

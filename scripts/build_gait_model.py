@@ -172,11 +172,16 @@ WRAPS = {
 # heads; medial/lateral pairs) and two under the toes, reaching to within 1 cm of the toe
 # tip so a plantarflexed swing foot cannot pass its toes through the floor unnoticed.  Sphere bottoms lie on the sole
 # plane SOLE_Y of the calcaneus frame (2.5 cm below its origin, as in the contact
-# spheres of the reference 2D_gait model).  (body, name, x, z, radius)
+# spheres of the reference 2D_gait model).  The heel spheres' posterior surface lies at the
+# reference's heel marker (R.Heel), the back of the calcaneus: their centres 4.9 cm behind the
+# ankle axis, the heel lever that lowers the foot after heel strike (model revision 3; they
+# sat 1.55 cm further forward before, 3.4 cm behind the axis).  (body, name, x, z, radius)
 SOLE_Y = -0.025
+HEEL_RADIUS = 0.025
+HEEL_X = round(HEEL_IN_CALCN[0] + HEEL_RADIUS, 4)
 SPHERES = [
-    ("calcn", "heel_med", 0.020, -0.012, 0.025),
-    ("calcn", "heel_lat", 0.020, 0.012, 0.025),
+    ("calcn", "heel_med", HEEL_X, -0.012, HEEL_RADIUS),
+    ("calcn", "heel_lat", HEEL_X, 0.012, HEEL_RADIUS),
     ("calcn", "mid_med", 0.090, -0.020, 0.015),
     ("calcn", "mid_lat", 0.090, 0.030, 0.015),
     ("calcn", "met_med", 0.165, -0.030, 0.015),

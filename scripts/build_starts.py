@@ -7,7 +7,9 @@ mjgait.starts.PROBLEMS) from a portfolio of starts: the built-in stride pattern
 (itself two cadence starts, ``mjgait predict --start pattern``), the entry it replaces (the
 gait of the model before its last change, where it still fits), for an asymmetric variant
 also its symmetric base's J11 half cycle mirrored (how ``mjgait study amputee`` starts),
-and the best gait of every other mesh of the variant (continuation both ways).  The converged solve of lowest J is
+and the best gait of every other mesh of the variant (continuation both ways); the best of these is
+then re-solved from itself (a solve that stopped at IPOPT's acceptable level may still fall: the
+entry must be a fixed point of the default solve).  The converged solve of lowest J is
 written, with every candidate's J, iterations, time and gait landmarks in its
 ``meta["start"]``; a mesh whose candidates all fail is reported and not written.
 
@@ -38,10 +40,12 @@ from mjgait.variants import GAIT_VARIANTS, SYMMETRIC_BASE
 ENTRIES = {"compliant": (25, 50), "rigid": (25,), "table-s1": (25,), "amputee": (30,)}
 """Meshes the library holds per variant (50 intervals: the finer default, appendix A; the
 amputee's full stride on chapter 5's 30)."""
-PREVIOUS_MAX_ITER = 300
+PREVIOUS_MAX_ITER = 1000
 """Iterations allowed from the entry being replaced: after a change of the muscles' parameters
 it may lie far from any optimum of the new model (the old gait with the calf slack 3 %
-shorter wandered 2000 iterations without converging), and the pattern starts are there."""
+shorter wandered 2000 iterations without converging), and the pattern starts are there; after
+the heel's contact spheres moved (revision 3) it converged in 657 iterations at 25 intervals,
+to a lower J than the pattern's."""
 LANDMARKS = ("heel_strike_knee_flexion_deg", "loading_knee_flexion_deg", "swing_knee_flexion_deg", "hip_range_deg",
              "stride_frequency_hz", "cost_of_transport_gross_j_per_m_kg")
 
@@ -128,6 +132,12 @@ def main() -> None:
                 src = min(ok, key=lambda c: c["cost"])["folder"]
                 job = _job(variant, n, args.work / f"{variant}_{n}_from_{other}", args.threads, guess=Path(src))
                 found[n].append(_candidate(f"from the {other}-interval best", job))
+        for n in meshes:  # the best re-solved from itself: an entry must be a fixed point of the default solve
+            ok = [c for c in found[n] if c["success"]]
+            if ok:
+                src = min(ok, key=lambda c: c["cost"])["folder"]
+                job = _job(variant, n, args.work / f"{variant}_{n}_re-solved", args.threads, guess=Path(src))
+                found[n].append(_candidate("the best, re-solved from itself", job))
         for n in meshes:
             _write_entry(variant, n, found[n], command)
         kept = [n for n in meshes if library_file(variant, n).exists()]
