@@ -6,7 +6,10 @@ solved from the library gait and from scratch (the lower converged J kept) and s
 ankle's landmarks beside the data's.
 Writes ablation.json and ablation.md; with --docs, the table into that Markdown file.
 Each edit applies on top of the model as built now: the table in docs/realism.md was measured
-on model revision 1, whose last two rows together are revision 2 (mjgait.variants.MODEL_REVISION).
+on model revision 1, whose last two rows together are revision 2 (mjgait.variants.MODEL_REVISION);
+the heel's row, measured again on revision 2 at 1.5, 1.55 and 2.5 cm, led to revision 3 (the
+heel spheres at the heel marker, 1.55 cm back), so on revision 3 ``heel_back`` moves them
+beyond it.
 
     python scripts/ankle_ablation.py --reference ../shared/data/falisse2019_subject1_gait_cycle.csv \
         --out results/ankle_ablation [--only NAME,NAME] [--docs docs/realism.md]

@@ -34,10 +34,10 @@ def test_exo_mass_model():
 
 @pytest.mark.slow
 def test_prosthesis_design_resumes_bit_for_bit(tmp_path):
-    # short lower levels (some end unconverged, ranked as failures) on the library's own mesh (30 intervals of 10
-    # physics steps, so the start is the amputee library gait itself and re-converges at once; coarsened to 15
-    # intervals it took ~100 iterations and the test 1.7x as long): resuming must reproduce those too
-    kw = {"n_intervals": 30, "substeps": 10, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 8}
+    # short lower levels (some end unconverged, ranked as failures) on the amputee library's own mesh (30 intervals
+    # of 10 physics steps: the start, no coarsening, converges in ~70 iterations; from the library gait coarsened
+    # to 15 intervals the test took 1.7x as long): resuming must reproduce those too
+    kw = {"n_intervals": 30, "substeps": 10, "popsize": 2, "seed": 3, "sweep_points": 0, "nthread": 2, "max_iter": 4}
     full = tmp_path / "full"
     a = design("prosthesis", full, maxiter=2, **kw)
     part = tmp_path / "part"
