@@ -536,8 +536,8 @@ def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
     A full-stride solution onto a model with the same states keeps its multipliers
     (:func:`mjgait.ocp.remesh.remap_controls`)."""
     target = target or source
-    mirrored = not (getattr(sol, "mirror_columns", None) is not None and is_full_stride(sol))
-    if not mirrored:
+    full = getattr(sol, "mirror_columns", None) is not None and is_full_stride(sol)
+    if full:
         X, U, T = sol.X, sol.U, sol.T
     else:
         mir = source.mirror
@@ -553,7 +553,7 @@ def full_stride_guess(sol, source: Model, target: Model | None = None) -> Guess:
     for i, j in enumerate(columns):
         Ut[:, i] = U[:, j] if j is not None else np.clip(0.0, *target.mj.actuator_ctrlrange[i])
     mult = None
-    if not mirrored and getattr(sol, "multipliers", None) and source.state_labels == target.state_labels:
+    if full and getattr(sol, "multipliers", None) and source.state_labels == target.state_labels:
         # a full stride of the same states (e.g. the model before a device was added): its
         # multipliers carry over, the new actuators' 0, so that the solve starts dual-warm
         mult = remap_controls(sol.multipliers, U.shape[0], source.nx, columns)

@@ -67,12 +67,16 @@ def _candidate(name: str, job: WalkingJob) -> dict:
             "weights": summary["weights"], "weights_source": summary["weights_source"]}
 
 
+def _best(candidates: list[dict]) -> dict | None:
+    """The converged candidate of lowest J; None if none converged."""
+    return min((c for c in candidates if c["success"]), key=lambda c: c["cost"], default=None)
+
+
 def _write_entry(variant: str, n: int, candidates: list[dict], command: str) -> dict | None:
-    ok = [c for c in candidates if c["success"]]
-    if not ok:
+    best = _best(candidates)
+    if best is None:
         print(f"{variant} {n}: no candidate converged; not written", flush=True)
         return None
-    best = min(ok, key=lambda c: c["cost"])
     sol = Solution.load(Path(best["folder"]) / "solution.npz")
     sol.multipliers.pop("hessian", None)  # only the primal-dual point ships
     sol.history = {}
@@ -126,17 +130,15 @@ def main() -> None:
                 found[n].append(_candidate("the base's J11 half cycle, mirrored", job))
         for n in meshes:  # continuation from every other mesh's best
             for other in meshes:
-                ok = [c for c in found[other] if c["success"]]
-                if other == n or not ok:
+                best = _best(found[other])
+                if other == n or best is None:
                     continue
-                src = min(ok, key=lambda c: c["cost"])["folder"]
-                job = _job(variant, n, args.work / f"{variant}_{n}_from_{other}", args.threads, guess=Path(src))
+                job = _job(variant, n, args.work / f"{variant}_{n}_from_{other}", args.threads, guess=Path(best["folder"]))
                 found[n].append(_candidate(f"from the {other}-interval best", job))
         for n in meshes:  # the best re-solved from itself: an entry must be a fixed point of the default solve
-            ok = [c for c in found[n] if c["success"]]
-            if ok:
-                src = min(ok, key=lambda c: c["cost"])["folder"]
-                job = _job(variant, n, args.work / f"{variant}_{n}_re-solved", args.threads, guess=Path(src))
+            best = _best(found[n])
+            if best is not None:
+                job = _job(variant, n, args.work / f"{variant}_{n}_re-solved", args.threads, guess=Path(best["folder"]))
                 found[n].append(_candidate("the best, re-solved from itself", job))
         for n in meshes:
             _write_entry(variant, n, found[n], command)

@@ -22,10 +22,7 @@ pass), a control's bound multiplier is shared among the r controls that replace 
 Hessian model's blocks likewise.  A coarser mesh gets the primal start only: its
 intervals average controls that the old mesh held apart, so it starts off its optimum
 (50 -> 25 intervals of the library gait: J 2.37 against 2.09, defects 0.1 of the state
-scale), where old multipliers do not fit.  (Holding the control of each new interval's
-middle step instead, as Guess.resampled does, started the prosthesis design's 15-interval
-test in 48 instead of 58 s but broke the open-loop replay test's 1e-3 on its 10-interval
-walk: neither rule is exact.)
+scale), where old multipliers do not fit.
 """
 
 from __future__ import annotations
@@ -49,7 +46,7 @@ def remesh(guess: Guess, n_intervals: int, substeps: int, *, periodic_rows: int,
         return guess.resampled(N)
     X = steps[np.arange(N + 1) * substeps].copy()
     per_step = np.repeat(np.asarray(guess.U, float), S0, axis=0)  # the control of every step
-    U = per_step.reshape(N, substeps, -1).mean(axis=1)  # its own control inside one old interval
+    U = per_step.reshape(N, substeps, -1).mean(axis=1)  # the mean over the new interval's steps
     mult = None
     if guess.multipliers and N % N0 == 0:
         mult = _refined_multipliers(guess.multipliers, N0, N // N0, X.shape[1], U.shape[1], periodic_rows,
