@@ -249,3 +249,35 @@ def test_a_warm_solve_starts_from_the_blocks_it_was_given(small, monkeypatch, tm
     solve(ms, back.as_guess(with_multipliers=True), warm=True, print_every=0,
           options={"max_iter": 2, "hessian_approximation": "limited-memory"})
     assert ms.bfgs is None  # IPOPT's own model: no block model kept
+
+
+def test_stationary_stop_waits_for_j_and_every_angle_to_settle():
+    from mjgait.ocp.solver import StationaryStop
+
+    def run(J, angles, inf_du=0.5, window=3):
+        rule = StationaryStop(window=window, obj_tol=1e-5, angle_tol_deg=0.1)
+        return [rule.met(j, 1e-6, inf_du, np.radians(np.full((2, 3), a))) for j, a in zip(J, angles)]
+
+    still = [2.0] * 6
+    assert run(still, [10.0] * 6) == [False] * 3 + [True] * 3  # needs window + 1 iterates
+    assert not any(run([2.0, 2.0, 2.0, 2.0001, 2.0, 2.0], [10.0] * 6)[:5])  # J moved 5e-5 in the window
+    assert not any(run(still, [10.0, 10.0, 10.0, 10.15, 10.15, 10.15]))  # 0.15 deg within every window
+    assert not any(run(still, [10.0] * 6, inf_du=2.0))  # not stationary to the acceptable level
+    assert not any(run(still, [10.0] * 6, window=0))  # off
+
+
+def test_a_solve_from_its_own_optimum_stops_when_its_answer_is_stationary(gait, walk):
+    """The stationary rule ends a re-solve once J and the gait have settled, at the answer
+    IPOPT's own acceptable rule reaches later (J within 1e-4, the gait within 0.1 deg)."""
+    from mjgait.ocp.solver import DEFAULT_OPTIONS
+
+    prob, sol, _ = walk
+    start = sol.as_guess(with_multipliers=True)
+    quick = solve(prob, start, warm=True, nthread=2, print_every=0)
+    ipopt = solve(prob, start, warm=True, nthread=2, print_every=0, options={"stationary_iter": 0})
+    assert quick.success and quick.termination == "stationary" and quick.status == 5, quick.message
+    assert DEFAULT_OPTIONS["stationary_iter"] <= quick.iterations < ipopt.iterations
+    assert ipopt.success and ipopt.termination != "stationary"
+    assert quick.cost == pytest.approx(ipopt.cost, rel=1e-4)
+    q = [c for c, name in enumerate(sol.columns) if name.startswith("q:") and "pelvis_t" not in name]
+    assert np.degrees(np.abs(quick.X[:, q] - ipopt.X[:, q])).max() < 0.1

@@ -17,8 +17,10 @@ from .problem import Guess
 class Solution:
     """Result of a lower-level solve, shaped like ``scipy.optimize.OptimizeResult``.
 
-    ``success`` is IPOPT's own verdict (status 0, or 1 = solved to the acceptable level);
-    a failed solve still carries its last iterate, clearly marked.
+    ``success``: IPOPT's own verdict (status 0, or 1 = solved to the acceptable level), or
+    the answer stationary (``termination == "stationary"``, IPOPT's status 5 after
+    :class:`mjgait.ocp.solver.StationaryStop` ended it); a failed solve still carries its
+    last iterate, clearly marked.
     """
 
     success: bool

@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cyipopt
+import mujoco
 import numpy as np
 
 from ..errors import ConfigError, Terminated, terminate_as_interrupt
@@ -75,6 +76,10 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "max_iter": 2000,
     "print_level": 0,
     "sb": "yes",
+    # mjgait's own stop (StationaryStop), judged by the answer; not passed to IPOPT
+    "stationary_iter": 4,
+    "stationary_obj_tol": 3e-5,
+    "stationary_angle_tol_deg": 0.1,
 }
 
 # Options that suit a warm start from a nearby solution (primal variables only).
@@ -97,13 +102,76 @@ DUAL_WARM_OPTIONS: dict[str, object] = {
 }
 
 
+STATIONARY_KEYS = ("stationary_iter", "stationary_obj_tol", "stationary_angle_tol_deg")
+
+
+@dataclass
+class StationaryStop:
+    """Stop a solve once its answer has stopped changing, whatever IPOPT's tail would do.
+
+    At iteration k >= ``window`` it stops when J has varied by at most ``obj_tol``
+    (relative) over iterations k-window..k, no joint angle at any node has moved by more than
+    ``angle_tol_deg`` between k-window and k, and iterate k is feasible and stationary to
+    the acceptable level (``acceptable_constr_viol_tol``, ``acceptable_dual_inf_tol``).
+    ``window`` 0 turns it off.  The returned point is iterate k; the solution says
+    ``termination == "stationary"`` and counts as converged.  Why: IPOPT's acceptable rule
+    restarts its count whenever one iterate's dual infeasibility (kept near 1 by
+    finite-difference kinks) or a step's transient defect crosses its level, so warm
+    solves ran 10-15 iterations after J and the gait had settled (docs/performance.md)."""
+
+    window: int = 0
+    obj_tol: float = 3e-5
+    angle_tol_deg: float = 0.1
+    constr_viol_tol: float = 1e-3
+    dual_inf_tol: float = 1.0
+    objective: list[float] = field(default_factory=list)
+    angles: list[np.ndarray] = field(default_factory=list)
+
+    @classmethod
+    def take(cls, opts: dict) -> StationaryStop:
+        """The rule of an option set, its keys removed from ``opts`` (IPOPT does not know them)."""
+        window, obj_tol, angle_tol = (opts.pop(k) for k in STATIONARY_KEYS)
+        if int(window) < 0 or float(obj_tol) < 0 or float(angle_tol) < 0:
+            raise ConfigError(f"stationary stop options must be >= 0, got {window}, {obj_tol}, {angle_tol}")
+        return cls(int(window), float(obj_tol), float(angle_tol), float(opts["acceptable_constr_viol_tol"]),
+                   float(opts["acceptable_dual_inf_tol"]))
+
+    def met(self, obj: float, inf_pr: float, inf_du: float, angles: np.ndarray) -> bool:
+        """Record one iterate; True when the answer is stationary at it."""
+        if self.window <= 0:
+            return False
+        self.objective.append(obj)
+        self.angles.append(np.degrees(angles))
+        k = self.window
+        if len(self.objective) <= k or inf_pr > self.constr_viol_tol or inf_du > self.dual_inf_tol:
+            return False
+        recent = self.objective[-k - 1:]
+        if max(recent) - min(recent) > self.obj_tol * max(abs(obj), 1e-12):
+            return False
+        return float(np.abs(self.angles[-1] - self.angles[-k - 1]).max(initial=0.0)) <= self.angle_tol_deg
+
+    def describe(self) -> str:
+        return (f"J within {self.obj_tol:g} (relative) and every joint angle within {self.angle_tol_deg:g} deg "
+                f"over the last {self.window} iterations")
+
+
+def angle_columns(ms: MultipleShooting) -> np.ndarray:
+    """Indices of the hinge joints' angles among the node states (radians)."""
+    mj = ms.model.mj
+    cols = ms.layout.columns
+    names = [mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(mj.njnt)
+             if mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    return np.array([cols.index(f"q:{n}") for n in names if f"q:{n}" in cols], int)
+
+
 COARSE_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-3, "acceptable_iter": 5}
 """A stage that only seeds the next (pattern tracking, coarser meshes): its noisy tail is
 cut short (compliant model, 15 intervals: tracking 74-78 instead of 102 iterations at the
 same J to 1e-3)."""
 
-TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter": 1000}
-"""Lower levels converged 100x tighter than the default (Problem 2's refinement stage)."""
+TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter": 1000, "stationary_iter": 0}
+"""Lower levels converged 100x tighter than the default (Problem 2's refinement stage):
+IPOPT's acceptable rule alone."""
 
 ARM_OPTIONS: dict[str, object] = {
     "obj_scaling_factor": 100.0,  # J is O(1e-3..1e-2): its gradients would pass any tolerance
@@ -117,6 +185,7 @@ ARM_OPTIONS: dict[str, object] = {
     "acceptable_obj_change_tol": 1e-5,
     "acceptable_iter": 10,
     "max_iter": 1500,
+    "stationary_iter": 0,
 }
 """The arm (no contact, so little finite-difference noise): tighter than walking's, and
 the acceptable rule stops once the objective has settled (relative change < 1e-5 for 10
@@ -135,6 +204,7 @@ TOY_OPTIONS: dict[str, object] = {
     "acceptable_obj_change_tol": 1e-12,
     "acceptable_iter": 5,
     "max_iter": 200,
+    "stationary_iter": 0,
 }
 """The linear-quadratic toy (Problem 1): exact Hessian and tolerances near round-off, so
 the lower level adds no error to x(1) that matters."""
@@ -174,8 +244,11 @@ class _Nlp:
     """The object cyipopt calls; forwards to the transcription and records progress."""
 
     def __init__(self, ms: MultipleShooting, progress: Progress, t0: float, print_every: int,
-                 callback: IterationCallback | None, stream):
+                 callback: IterationCallback | None, stream, stop: StationaryStop | None = None):
         self.ms = ms
+        self.stop = stop
+        self.stopped = False  # the stationary rule ended the solve
+        self._angles = angle_columns(ms) if stop is not None and stop.window > 0 else None
         self.progress = progress
         self.t0 = t0
         self.print_every = print_every
@@ -243,7 +316,10 @@ class _Nlp:
             info = {"iteration": iter_count, "objective": obj_value, "inf_pr": inf_pr,
                     "inf_du": inf_du, "mu": mu, "wall_s": wall}
             self.callback(iter_count, info, self.ms, self._y_seen)
-        return not self.interrupted
+        if self._angles is not None and self._y_seen is not None and not self.interrupted:
+            X = self.ms.unpack(self._y_seen)[0]
+            self.stopped = self.stop.met(obj_value, inf_pr, inf_du, X[:, self._angles])
+        return not (self.interrupted or self.stopped)
 
 
 @contextlib.contextmanager
@@ -293,14 +369,15 @@ def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, ca
     y0 = ms.initial_point(guess)
     lo, hi = ms.bounds()
     cl, cu = ms.constraint_bounds()
-    progress = Progress()
-    t0 = time.perf_counter()
-    nlp_obj = _Nlp(ms, progress, t0, print_every, callback, stream)
-    nlp = cyipopt.Problem(n=ms.n, m=ms.m, problem_obj=nlp_obj, lb=lo, ub=hi, cl=cl, cu=cu)
     opts = dict(DEFAULT_OPTIONS)
     if warm:
         opts.update(WARM_OPTIONS)
     opts.update(options or {})
+    stop = StationaryStop.take(opts)
+    progress = Progress()
+    t0 = time.perf_counter()
+    nlp_obj = _Nlp(ms, progress, t0, print_every, callback, stream, stop)
+    nlp = cyipopt.Problem(n=ms.n, m=ms.m, problem_obj=nlp_obj, lb=lo, ub=hi, cl=cl, cu=cu)
     mult = guess.multipliers
     dual = warm and bool(mult) and all(k in mult and len(mult[k]) == n
                                        for k, n in (("g", ms.m), ("x_L", ms.n), ("x_U", ms.n)))
@@ -334,29 +411,36 @@ def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, ca
     meta = {**(meta or {}), "timing": timing, "hessian": hessian}
     status = int(info["status"])
     message = info["status_msg"].decode() if isinstance(info["status_msg"], bytes) else str(info["status_msg"])
+    if nlp_obj.stopped and status == 5:
+        message = f"stationary: {stop.describe()}"
     sol = package(ms, y, status=status, message=message, iterations=len(progress.iteration) - 1,
-                  wall_s=wall, history=progress.as_dict(), meta=meta)
+                  wall_s=wall, history=progress.as_dict(), meta=meta, stationary=nlp_obj.stopped and status == 5)
     sol.multipliers = {"g": np.asarray(info["mult_g"]), "x_L": np.asarray(info["mult_x_L"]),
                        "x_U": np.asarray(info["mult_x_U"])}
     if ms.bfgs is not None:  # what the Hessian model learnt starts the next warm solve
         sol.multipliers["hessian"] = ms.bfgs.B.copy()
     if print_every:
-        print(f"  {'converged' if sol.success else 'NOT converged'}: {IPOPT_STATUS.get(status, status)} "
+        rule = "answer stationary" if sol.termination == "stationary" else IPOPT_STATUS.get(status, status)
+        print(f"  {'converged' if sol.success else 'NOT converged'}: {rule} "
               f"after {sol.iterations} iterations, {wall:.1f} s, cost {sol.cost:.5g}, "
               f"max defect {sol.max_defect:.2e}", file=stream, flush=True)
     return sol
 
 
 def package(ms: MultipleShooting, y: np.ndarray, *, status: int, message: str, iterations: int,
-            wall_s: float, history: dict | None = None, meta: dict | None = None) -> Solution:
-    """Evaluate the final point and build the Solution (the point IPOPT returned)."""
+            wall_s: float, history: dict | None = None, meta: dict | None = None,
+            stationary: bool = False) -> Solution:
+    """Evaluate the final point and build the Solution (the point IPOPT returned).
+    ``stationary``: the :class:`StationaryStop` rule ended the solve (IPOPT's status 5),
+    a converged solve."""
     ev = ms.evaluate(y)
     defects = ms.defects(y)
     scaled = defects / ms.sx
-    termination = {0: "tolerance", 1: "acceptable level"}.get(status, IPOPT_STATUS.get(status, str(status)))
+    termination = "stationary" if stationary else \
+        {0: "tolerance", 1: "acceptable level"}.get(status, IPOPT_STATUS.get(status, str(status)))
     per = ms.problem.periodicity
     return Solution(
-        success=status in (0, 1), status=status, message=message, iterations=max(iterations, 0),
+        success=status in (0, 1) or stationary, status=status, message=message, iterations=max(iterations, 0),
         wall_s=wall_s, X=ev.traj.X.copy(), U=ev.traj.U.copy(), T=ev.traj.T,
         samples=ev.traj.samples.copy(), columns=ms.layout.columns, cost=float(ev.cost),
         cost_terms=dict(ev.parts), max_defect=float(np.abs(defects).max()),
