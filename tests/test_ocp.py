@@ -267,16 +267,17 @@ def test_stationary_stop_waits_for_j_and_every_angle_to_settle():
 
 
 def test_a_solve_from_its_own_optimum_stops_when_its_answer_is_stationary(gait, walk):
-    """The stationary rule ends a re-solve once J and the gait have settled, at the answer
-    IPOPT's own acceptable rule reaches later (J within 1e-4, the gait within 0.1 deg)."""
-    from mjgait.ocp.solver import DEFAULT_OPTIONS
+    """The stationary rule ("near" profile) ends a re-solve once J and the gait have settled,
+    at the answer IPOPT's own acceptable rule (the default) reaches later (J within 1e-4,
+    the gait within 0.1 deg)."""
+    from mjgait.ocp.solver import NEAR_OPTIONS, options
 
     prob, sol, _ = walk
     start = sol.as_guess(with_multipliers=True)
-    quick = solve(prob, start, warm=True, nthread=2, print_every=0)
-    ipopt = solve(prob, start, warm=True, nthread=2, print_every=0, options={"stationary_iter": 0})
+    quick = solve(prob, start, warm=True, nthread=2, print_every=0, options=options("near"))
+    ipopt = solve(prob, start, warm=True, nthread=2, print_every=0)
     assert quick.success and quick.termination == "stationary" and quick.status == 5, quick.message
-    assert DEFAULT_OPTIONS["stationary_iter"] <= quick.iterations < ipopt.iterations
+    assert NEAR_OPTIONS["stationary_iter"] <= quick.iterations < ipopt.iterations
     assert ipopt.success and ipopt.termination != "stationary"
     assert quick.cost == pytest.approx(ipopt.cost, rel=1e-4)
     q = [c for c, name in enumerate(sol.columns) if name.startswith("q:") and "pelvis_t" not in name]

@@ -76,8 +76,9 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "max_iter": 2000,
     "print_level": 0,
     "sb": "yes",
-    # mjgait's own stop (StationaryStop), judged by the answer; not passed to IPOPT
-    "stationary_iter": 4,
+    # mjgait's own stop (StationaryStop), judged by the answer; not passed to IPOPT; off
+    # except in the "near" profile
+    "stationary_iter": 0,
     "stationary_obj_tol": 3e-5,
     "stationary_angle_tol_deg": 0.1,
 }
@@ -113,7 +114,7 @@ class StationaryStop:
     (relative) over iterations k-window..k, no joint angle at any node has moved by more than
     ``angle_tol_deg`` between k-window and k, and iterate k is feasible and stationary to
     the acceptable level (``acceptable_constr_viol_tol``, ``acceptable_dual_inf_tol``).
-    ``window`` 0 turns it off.  The returned point is iterate k; the solution says
+    ``window`` 0 (the default options) turns it off; the "near" profile turns it on.  The returned point is iterate k; the solution says
     ``termination == "stationary"`` and counts as converged.  Why: IPOPT's acceptable rule
     restarts its count whenever one iterate's dual infeasibility (kept near 1 by
     finite-difference kinks) or a step's transient defect crosses its level, so warm
@@ -169,9 +170,17 @@ COARSE_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-3, "accepta
 cut short (compliant model, 15 intervals: tracking 74-78 instead of 102 iterations at the
 same J to 1e-3)."""
 
-TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter": 1000, "stationary_iter": 0}
-"""Lower levels converged 100x tighter than the default (Problem 2's refinement stage):
-IPOPT's acceptable rule alone."""
+TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter": 1000}
+"""Lower levels converged 100x tighter than the default (Problem 2's refinement stage)."""
+
+NEAR_OPTIONS: dict[str, object] = {"stationary_iter": 4}
+"""A solve started at a converged optimum of this or a nearby problem (the start library,
+``--guess``): its answer can only settle, so it stops once J and the gait are stationary
+(:class:`StationaryStop`).  The default solve from the library: 4 iterations instead of 18,
+J within 2e-5.  Not for a chain from a crude start, which crosses plateaus the rule would
+take for the end: from the stride pattern it stopped the first cadence start at J 1.9650
+(185 iterations; 1.9563 without it, 214) and the 50-interval stage at J 2.0375 after 48
+iterations (1.8990 without it, 130) -- docs/performance.md."""
 
 ARM_OPTIONS: dict[str, object] = {
     "obj_scaling_factor": 100.0,  # J is O(1e-3..1e-2): its gradients would pass any tolerance
@@ -185,7 +194,6 @@ ARM_OPTIONS: dict[str, object] = {
     "acceptable_obj_change_tol": 1e-5,
     "acceptable_iter": 10,
     "max_iter": 1500,
-    "stationary_iter": 0,
 }
 """The arm (no contact, so little finite-difference noise): tighter than walking's, and
 the acceptable rule stops once the objective has settled (relative change < 1e-5 for 10
@@ -204,13 +212,13 @@ TOY_OPTIONS: dict[str, object] = {
     "acceptable_obj_change_tol": 1e-12,
     "acceptable_iter": 5,
     "max_iter": 200,
-    "stationary_iter": 0,
 }
 """The linear-quadratic toy (Problem 1): exact Hessian and tolerances near round-off, so
 the lower level adds no error to x(1) that matters."""
 
 PROFILES: dict[str, dict[str, object]] = {
-    "default": {}, "coarse": COARSE_OPTIONS, "tight": TIGHT_OPTIONS, "arm": ARM_OPTIONS, "toy": TOY_OPTIONS,
+    "default": {}, "coarse": COARSE_OPTIONS, "tight": TIGHT_OPTIONS, "near": NEAR_OPTIONS, "arm": ARM_OPTIONS,
+    "toy": TOY_OPTIONS,
 }
 """Named option sets, each applied over :data:`DEFAULT_OPTIONS` by :func:`solve`."""
 
