@@ -264,6 +264,7 @@ def test_stationary_stop_waits_for_j_and_every_angle_to_settle():
     assert not any(run(still, [10.0, 10.0, 10.0, 10.15, 10.15, 10.15]))  # 0.15 deg within every window
     assert not any(run(still, [10.0] * 6, inf_du=2.0))  # not stationary to the acceptable level
     assert not any(run(still, [10.0] * 6, window=0))  # off
+    assert not any(run([2.0, 1.9] + [1.9] * 5, [10.0] * 7))  # J left the 1 % band: a search, IPOPT's rule ends it
 
 
 def test_a_solve_from_its_own_optimum_stops_when_its_answer_is_stationary(gait, walk):

@@ -81,6 +81,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "stationary_iter": 0,
     "stationary_obj_tol": 3e-5,
     "stationary_angle_tol_deg": 0.1,
+    "stationary_reach": 0.01,
 }
 
 # Options that suit a warm start from a nearby solution (primal variables only).
@@ -103,7 +104,7 @@ DUAL_WARM_OPTIONS: dict[str, object] = {
 }
 
 
-STATIONARY_KEYS = ("stationary_iter", "stationary_obj_tol", "stationary_angle_tol_deg")
+STATIONARY_KEYS = ("stationary_iter", "stationary_obj_tol", "stationary_angle_tol_deg", "stationary_reach")
 
 
 @dataclass
@@ -113,8 +114,11 @@ class StationaryStop:
     At iteration k >= ``window`` it stops when J has varied by at most ``obj_tol``
     (relative) over iterations k-window..k, no joint angle at any node has moved by more than
     ``angle_tol_deg`` between k-window and k, and iterate k is feasible and stationary to
-    the acceptable level (``acceptable_constr_viol_tol``, ``acceptable_dual_inf_tol``).
-    ``window`` 0 (the default options) turns it off; the "near" profile turns it on.  The returned point is iterate k; the solution says
+    the acceptable level (``acceptable_constr_viol_tol``, ``acceptable_dual_inf_tol``) --
+    as long as J has stayed within ``reach`` (relative) of the start's: a solve whose J has
+    left that band is a search across the problem, whose plateaus are not its end, and
+    IPOPT's rule alone ends it.  ``window`` 0 (the default options) turns it off; the
+    "near" profile turns it on.  The returned point is iterate k; the solution says
     ``termination == "stationary"`` and counts as converged.  Why: IPOPT's acceptable rule
     restarts its count whenever one iterate's dual infeasibility (kept near 1 by
     finite-difference kinks) or a step's transient defect crosses its level, so warm
@@ -123,6 +127,7 @@ class StationaryStop:
     window: int = 0
     obj_tol: float = 3e-5
     angle_tol_deg: float = 0.1
+    reach: float = 0.01
     constr_viol_tol: float = 1e-3
     dual_inf_tol: float = 1.0
     objective: list[float] = field(default_factory=list)
@@ -131,15 +136,19 @@ class StationaryStop:
     @classmethod
     def take(cls, opts: dict) -> StationaryStop:
         """The rule of an option set, its keys removed from ``opts`` (IPOPT does not know them)."""
-        window, obj_tol, angle_tol = (opts.pop(k) for k in STATIONARY_KEYS)
-        if int(window) < 0 or float(obj_tol) < 0 or float(angle_tol) < 0:
-            raise ConfigError(f"stationary stop options must be >= 0, got {window}, {obj_tol}, {angle_tol}")
-        return cls(int(window), float(obj_tol), float(angle_tol), float(opts["acceptable_constr_viol_tol"]),
-                   float(opts["acceptable_dual_inf_tol"]))
+        values = [opts.pop(k) for k in STATIONARY_KEYS]
+        if any(float(v) < 0 for v in values):
+            raise ConfigError(f"stationary stop options must be >= 0, got {dict(zip(STATIONARY_KEYS, values))}")
+        window, obj_tol, angle_tol, reach = values
+        return cls(int(window), float(obj_tol), float(angle_tol), float(reach),
+                   float(opts["acceptable_constr_viol_tol"]), float(opts["acceptable_dual_inf_tol"]))
 
     def met(self, obj: float, inf_pr: float, inf_du: float, angles: np.ndarray) -> bool:
         """Record one iterate; True when the answer is stationary at it."""
         if self.window <= 0:
+            return False
+        if self.objective and abs(obj - self.objective[0]) > self.reach * max(abs(self.objective[0]), 1e-12):
+            self.window = 0  # a search, not a confirmation: IPOPT's rule from here on
             return False
         self.objective.append(obj)
         self.angles.append(np.degrees(angles))
@@ -153,7 +162,7 @@ class StationaryStop:
 
     def describe(self) -> str:
         return (f"J within {self.obj_tol:g} (relative) and every joint angle within {self.angle_tol_deg:g} deg "
-                f"over the last {self.window} iterations")
+                f"over the last {self.window} iterations, J within {self.reach:g} of the start's")
 
 
 def angle_columns(ms: MultipleShooting) -> np.ndarray:
@@ -174,13 +183,14 @@ TIGHT_OPTIONS: dict[str, object] = {"acceptable_obj_change_tol": 1e-6, "max_iter
 """Lower levels converged 100x tighter than the default (Problem 2's refinement stage)."""
 
 NEAR_OPTIONS: dict[str, object] = {"stationary_iter": 4}
-"""A solve started at a converged optimum of this or a nearby problem (the start library,
-``--guess``): its answer can only settle, so it stops once J and the gait are stationary
-(:class:`StationaryStop`).  The default solve from the library: 4 iterations instead of 18,
-J within 2e-5.  Not for a chain from a crude start, which crosses plateaus the rule would
-take for the end: from the stride pattern it stopped the first cadence start at J 1.9650
-(185 iterations; 1.9563 without it, 214) and the 50-interval stage at J 2.0375 after 48
-iterations (1.8990 without it, 130) -- docs/performance.md."""
+"""A solve started at a converged gait (the start library, ``--guess``): where its J stays
+within 1 % of the start's, it is confirming or adjusting that answer and stops once J and
+the gait are stationary (:class:`StationaryStop`).  The default solve from the library: 4
+iterations instead of 18, J within 2e-5.  Not for a chain from a crude start, which crosses
+plateaus the rule would take for the end (hence also the 1 % band): on every solve it
+stopped the stride pattern's first cadence start at J 1.9650 (185 iterations; 1.9563
+without it, 214) and the 50-interval stage at J 2.0375 after 48 iterations (1.8990 without
+it, 130) -- docs/performance.md."""
 
 ARM_OPTIONS: dict[str, object] = {
     "obj_scaling_factor": 100.0,  # J is O(1e-3..1e-2): its gradients would pass any tolerance
