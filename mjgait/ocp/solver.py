@@ -429,10 +429,11 @@ def _solve(ms: MultipleShooting, guess: Guess, *, options, warm, print_every, ca
     meta = {**(meta or {}), "timing": timing, "hessian": hessian}
     status = int(info["status"])
     message = info["status_msg"].decode() if isinstance(info["status_msg"], bytes) else str(info["status_msg"])
-    if nlp_obj.stopped and status == 5:
+    stationary = nlp_obj.stopped and status == 5  # IPOPT's "user requested stop" after our rule
+    if stationary:
         message = f"stationary: {stop.describe()}"
     sol = package(ms, y, status=status, message=message, iterations=len(progress.iteration) - 1,
-                  wall_s=wall, history=progress.as_dict(), meta=meta, stationary=nlp_obj.stopped and status == 5)
+                  wall_s=wall, history=progress.as_dict(), meta=meta, stationary=stationary)
     sol.multipliers = {"g": np.asarray(info["mult_g"]), "x_L": np.asarray(info["mult_x_L"]),
                        "x_U": np.asarray(info["mult_x_U"])}
     if ms.bfgs is not None:  # what the Hessian model learnt starts the next warm solve

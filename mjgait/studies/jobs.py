@@ -22,7 +22,7 @@ from ..io import ResultFolder, environment, write_json, write_sto
 from ..metabolics import DEFAULT_METABOLICS, METABOLIC_MODELS
 from ..model import Model, load_gait
 from ..ocp import Guess, Solution, solve
-from ..ocp.solver import COARSE_OPTIONS, NEAR_OPTIONS
+from ..ocp.solver import COARSE_OPTIONS, options
 from ..reference import GaitCycle, read_gait_csv, write_gait_csv
 from ..starts import STARTS, library_start
 from ..stride import Stride
@@ -508,7 +508,7 @@ def predict(job: WalkingJob, cost_name: str = "J11", weights=None, *, stream=Non
         guess = _cold_guess(job, model, cost, extra, stream)
     prob = job.problem(model, cost, name=f"predictive {cost_name.upper()}")
     near = job.guess is not None or "start" in extra  # a converged gait: its answer only settles
-    opts = {**(NEAR_OPTIONS if near else {}), "max_iter": job.max_iter, **job.options}
+    opts = options("near" if near else "default", max_iter=job.max_iter, **job.options)
     sol = solve(prob, guess, warm=warm, nthread=job.nthread, print_every=job.print_every, options=opts,
                 callback=job.callback, stream=stream, meta={"problem": prob.name})
     extra["wall_total_s"] = time.perf_counter() - t0
