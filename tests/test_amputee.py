@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import assert_gradient_matches_fd
 
-from mjgait.costs import SocketLoad, Trajectory, make_cost
+from mjgait.costs import SocketLoad, SocketOverload, Trajectory, make_cost
 from mjgait.dynamics import SignalLayout
 from mjgait.errors import ConfigError
 from mjgait.model import load_gait
@@ -185,6 +185,35 @@ def test_socket_term_gradient_and_value(term, amputee_traj):
     minus = Trajectory(**{**amputee_traj.__dict__, "samples": amputee_traj.samples - h * ds})
     fd = (term.value(plus) - term.value(minus)) / (2 * h)
     assert float(np.sum(g.samples * ds)) == pytest.approx(fd, rel=1e-7)
+
+
+def test_socket_overload_value_gradient_and_threshold(amputee_traj):
+    """Only compression above the threshold counts, in body weights squared; the gradient
+    (and its Gauss-Newton model) match finite differences away from the kink."""
+    term = SocketOverload(threshold=1.0, scale=40.0)
+    W = amputee_traj.model.weight
+    col = amputee_traj.layout.index("socket_force_r:2")
+    excess = np.maximum(0.0, -amputee_traj.samples[:, col] / W - 1.0)
+    assert 0 < np.count_nonzero(excess) < excess.size  # the fixture loads both sides of the threshold
+    val, g = term.value_grad(amputee_traj)
+    assert val == pytest.approx(40.0 * np.mean(excess ** 2), rel=1e-12)
+    ds = np.random.default_rng(2).normal(size=amputee_traj.samples.shape)
+    h = 1e-3  # N: far below any sample's distance to the threshold
+    plus = Trajectory(**{**amputee_traj.__dict__, "samples": amputee_traj.samples + h * ds})
+    minus = Trajectory(**{**amputee_traj.__dict__, "samples": amputee_traj.samples - h * ds})
+    assert float(np.sum(g.samples * ds)) == pytest.approx((term.value(plus) - term.value(minus)) / (2 * h), rel=1e-7)
+    r = term.residuals(amputee_traj)
+    assert np.array_equal(r.weight > 0, excess > 0)
+    light = Trajectory(**{**amputee_traj.__dict__, "samples": np.where(np.arange(amputee_traj.samples.shape[1]) == col,
+                                                                        -0.5 * W, amputee_traj.samples)})
+    assert term.value(light) == 0.0
+
+
+@pytest.mark.parametrize("kwargs, match", [({"threshold": -0.1}, "threshold"), ({"scale": 0.0}, "scale"),
+                                           ({"threshold": float("nan")}, "threshold")])
+def test_socket_overload_rejects_bad_parameters(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        SocketOverload(**kwargs)
 
 
 def test_ja5_gradient(amputee_traj):

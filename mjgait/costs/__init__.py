@@ -52,7 +52,7 @@ from .library import (
 )
 from .metabolic import Metabolic
 from .regularisers import ControlChange, DeviceControl, SwingContact, smooth_step
-from .socket import SocketLoad, socket_column
+from .socket import SocketLoad, SocketOverload, socket_column
 from .stability import BaseOfSupport, ComJerk, GrfRate, smooth_max
 from .tracking import AngleTracking, Track
 
@@ -61,7 +61,7 @@ __all__ = [
     "SEED_J7_WEIGHTS", "SEED_J8_WEIGHTS", "SEED_J9_WEIGHTS", "SEED_J10_WEIGHTS", "SEED_J11_WEIGHTS",
     "SEED_J12_WEIGHTS", "SEED_J13_WEIGHTS", "SEED_JA4_WEIGHTS", "SEED_JA5_WEIGHTS", "AngleTracking", "BaseOfSupport", "ComJerk", "ControlChange",
     "CostGrad", "CostSpec", "CostTerm", "DeviceControl", "Effort", "GrfRate", "Metabolic", "MuscleMeanEffort",
-    "Residuals", "ScaleFreeEffort", "SocketLoad", "SquaredActivation", "Stress", "SwingContact", "Track", "Trajectory", "WeightedCost",
+    "Residuals", "ScaleFreeEffort", "SocketLoad", "SocketOverload", "SquaredActivation", "Stress", "SwingContact", "Track", "Trajectory", "WeightedCost",
     "check_weights", "cost_spec", "group_weights", "j1", "j2", "j3", "j4", "j4n", "j5", "j6", "j7", "j8", "j9", "j10",
     "j11", "j12", "j13", "ja4", "ja5", "make_cost", "socket_column", "muscle_weight_vector", "smooth_max", "smooth_step",
 ]

@@ -61,3 +61,47 @@ class SocketLoad(CostTerm):
         col = self.cols(traj)["col"]
         return Residuals(np.arange(K)[:, None], np.full((K, 1), col), np.ones((K, 1)),
                          np.full(K, 2.0 * self.scale / K))
+
+
+@dataclass
+class SocketOverload(CostTerm):
+    """scale * (1/T) integral max(0, F/W - threshold)^2 dt: the socket's compression F
+    (N, along the shank) above ``threshold`` body weights W, in body weights squared — a
+    charge on the loads a prosthesis user avoids (not the seed's; issue 32).  Zero at
+    every load below the threshold, smooth (C1) at it.  ``threshold`` and ``scale`` are
+    assumptions to state with every use (docs/model.md), not fitted values."""
+
+    threshold: float = 1.0  # body weights
+    scale: float = 1.0
+    side: str = "r"
+    name: str = "socket_overload"
+
+    def __post_init__(self):
+        if not (np.isfinite(self.threshold) and self.threshold >= 0):
+            raise ConfigError(f"socket overload threshold must be a finite number of body weights >= 0, "
+                              f"got {self.threshold}")
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise ConfigError(f"socket overload scale must be a finite number > 0, got {self.scale}")
+
+    def check(self, model):
+        SocketLoad("pistoning", self.side, name=self.name).check(model)
+
+    def columns(self, model, layout):
+        return {"col": layout.index(socket_column("pistoning", self.side)), "weight": model.weight}
+
+    def _excess(self, traj):
+        c = self.cols(traj)
+        return np.maximum(0.0, -traj.samples[:, c["col"]] / c["weight"] - self.threshold), c
+
+    def value_grad(self, traj):
+        x, c = self._excess(traj)
+        g = np.zeros_like(traj.samples)
+        g[:, c["col"]] = -2.0 * self.scale / traj.K * x / c["weight"]  # compression is -sensor
+        return self.scale * float(np.mean(x ** 2)), CostGrad(samples=g)
+
+    def residuals(self, traj):
+        x, c = self._excess(traj)
+        K = traj.K
+        active = (x > 0).astype(float)
+        return Residuals(np.arange(K)[:, None], np.full((K, 1), c["col"]), np.full((K, 1), -1.0 / c["weight"]),
+                         2.0 * self.scale / K * active)
