@@ -25,13 +25,13 @@ from pathlib import Path
 
 from mjgait import config
 from mjgait.io import environment
+from mjgait.measures import gait_measures
 from mjgait.metrics import cycle_rms_deg
 from mjgait.model import load_gait
 from mjgait.reference import read_gait_csv
 from mjgait.studies import write_report
 from mjgait.studies.jobs import WalkingJob, predict
 from mjgait.variants import GAIT_VARIANTS
-from mjgait.walking import gait_measures
 
 HUMAN_STRIDE_FREQUENCY_HZ = (0.92, 0.04)
 HUMAN_COT_J_PER_M_KG = (3.4, 0.4)  # gross, young adults (Das Gupta, Bobbert & Kistemaker 2019)

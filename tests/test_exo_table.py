@@ -26,10 +26,11 @@ def test_a_one_sided_device_stride_needs_no_mirror_twin():
     import numpy as np
 
     from mjgait.costs import j11
+    from mjgait.measures import stride_cycle
     from mjgait.model import load_gait
     from mjgait.ocp import Guess, solve
     from mjgait.variants import GAIT_VARIANTS, ankle_exoskeleton
-    from mjgait.walking import parametric_guess, stride_cycle, walking_problem
+    from mjgait.walking import parametric_guess, walking_problem
 
     model = load_gait(edits=(*GAIT_VARIANTS["rigid"], ankle_exoskeleton(("r",))))
     prob = walking_problem(model, j11(), n_intervals=4, substeps=3, symmetric=False)

@@ -378,11 +378,12 @@ def test_energy_budget_balances_the_muscles_power_over_the_default_gait():
     contractile elements' power less the fibre dampers'; the joint damping is what MuJoCo's
     qfrc_damper takes out at the same states."""
     from mjgait.costs import make_cost
+    from mjgait.measures import energy_budget, metabolic_cost
     from mjgait.model import load_gait
     from mjgait.ocp import solve
     from mjgait.starts import library_start
     from mjgait.variants import GAIT_VARIANTS
-    from mjgait.walking import energy_budget, metabolic_cost, walking_problem
+    from mjgait.walking import walking_problem
     from mjgait.weights import resolve_weights
 
     model = load_gait(edits=GAIT_VARIANTS["compliant"])

@@ -10,8 +10,9 @@ import pytest
 
 from mjgait.costs import j11
 from mjgait.errors import ConfigError
+from mjgait.measures import stride_cycle
 from mjgait.ocp import Guess, MultipleShooting, Solution, solve
-from mjgait.walking import parametric_guess, stride_cycle, walking_problem
+from mjgait.walking import parametric_guess, walking_problem
 
 
 @pytest.fixture(scope="module")

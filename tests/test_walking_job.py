@@ -120,8 +120,8 @@ def test_full_stride_of_the_amputee_from_the_built_in_start(tmp_path, monkeypatc
 def test_single_support_is_the_share_of_the_stride_on_one_foot_alone():
     """Right foot down 0-60 %, left 50-100 % and 0-10 %: double support 0-10 and 50-60 %,
     single support 40 % on the right (10-50) and 40 % on the left (60-100)."""
+    from mjgait.measures import gait_measures
     from mjgait.reference import GaitCycle
-    from mjgait.walking import gait_measures
 
     pct = np.arange(100.0)
     down_r = pct < 60

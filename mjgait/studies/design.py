@@ -34,9 +34,10 @@ from ..bilevel import Evaluation, make_executor, optimize
 from ..costs import make_cost
 from ..errors import ConfigError
 from ..io import environment, write_json
+from ..measures import metabolic_cost
 from ..ocp import Solution, solve
 from ..stride import Stride
-from ..walking import metabolic_cost, walking_problem
+from ..walking import walking_problem
 
 OBJECTIVES = ("metabolic", "socket")
 PARAMETERS = ("dorsiflexion_stiffness", "plantarflexion_stiffness")
@@ -78,7 +79,7 @@ def objective_value(objective: str, sol: Solution, model) -> float:
     pistoning force (body weights)."""
     if objective == "metabolic":
         return float(metabolic_cost(sol, model)["metabolic_rate_w"])
-    from ..walking import socket_loads  # noqa: PLC0415
+    from ..measures import socket_loads  # noqa: PLC0415
 
     return socket_loads(Stride.of(sol, model))["socket_rms_pistoning_n_r"] / model.weight
 

@@ -19,11 +19,12 @@ import numpy as np
 from ..costs import j11
 from ..errors import ConfigError
 from ..io import ResultFolder, atomic_write_text, write_json
+from ..measures import gait_measures, metabolic_cost, stride_cycle
 from ..metabolics import SECOND_METABOLICS
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS, ankle_exoskeleton
-from ..walking import full_stride_guess, gait_measures, metabolic_cost, stride_cycle, walking_problem
+from ..walking import full_stride_guess, walking_problem
 from .jobs import WalkingJob, predict
 
 CASES = {"uni-1": (("r",), 1.0), "uni-2": (("r",), 2.0), "bi-1": (("r", "l"), 1.0), "bi-2": (("r", "l"), 2.0)}

@@ -43,11 +43,12 @@ from ..bilevel import CheckpointStore, Evaluation, make_executor, optimize
 from ..costs import COSTS, SEED_J11_WEIGHTS, cost_spec, make_cost
 from ..errors import ConfigError
 from ..io import environment, write_json
+from ..measures import stride_cycle
 from ..model import load_gait
 from ..ocp import Solution, solve
 from ..reference import GaitCycle, read_gait_csv
 from ..variants import DEFAULT_GAIT_VARIANT, GAIT_VARIANTS
-from ..walking import DEFAULT_SPEED, stride_cycle, walking_problem
+from ..walking import DEFAULT_SPEED, walking_problem
 from .jobs import WalkingJob, predict
 
 TRUE_WEIGHTS = (10.2804, 4.4200, 31.4896, 2.1915)  # seed Problem 2, w*

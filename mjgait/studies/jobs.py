@@ -19,6 +19,7 @@ from .. import metrics
 from ..costs import Effort, Track, WeightedCost, make_cost
 from ..errors import ConfigError
 from ..io import ResultFolder, environment, write_json, write_sto
+from ..measures import energy_budget, gait_measures, metabolic_cost, socket_loads
 from ..metabolics import DEFAULT_METABOLICS, METABOLIC_MODELS
 from ..model import Model, load_gait
 from ..ocp import Guess, Solution, solve
@@ -31,13 +32,9 @@ from ..walking import (
     DEFAULT_SPEED,
     cycle_guess,
     default_guess,
-    energy_budget,
     full_stride_guess,
-    gait_measures,
     half_cycle_time,
     map_states,
-    metabolic_cost,
-    socket_loads,
     tracking_targets,
     walking_problem,
 )

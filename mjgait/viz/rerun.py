@@ -37,7 +37,7 @@ Timelines:
   at the nearest sample to each percent, :meth:`mjgait.stride.Stride.percent_grid`):
   the motion over the full stride (periodic
   half-cycle problems are continued by their mirror image and rotated so 0 % is right
-  heel strike, like :func:`mjgait.walking.stride_cycle`) or over the optimised span.
+  heel strike, like :func:`mjgait.measures.stride_cycle`) or over the optimised span.
   Each refresh re-logs the stride at the same percentages, so the viewer's latest-at
   queries (3-D view) show the newest iterate.
 * ``time`` (duration, s): the final solution only.
