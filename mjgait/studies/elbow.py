@@ -143,7 +143,7 @@ def markdown(results: dict, inertia: dict, meta: dict) -> str:
 
 # ---------------------------------------------------------------- figures
 def figures(out: Path, results: dict, signals: dict) -> list[Path]:
-    """Comparison figures (seed Figs 6.2-6.10 analogues)."""
+    """Comparison figures (seed Figs 6.2-6.10 analogues) into ``out``; their paths."""
     from mjgait.viz import figures as fig_mod
 
     plt = fig_mod.plt
@@ -156,7 +156,16 @@ def figures(out: Path, results: dict, signals: dict) -> list[Path]:
         plt.close(fig)
         paths.append(path)
 
-    # mean activation beside the seed
+    _activation_figure(plt, save, results)
+    for task in ("tracking", "predictive"):
+        _task_figures(plt, save, task, results, signals)
+    _motor_figure(plt, save, results, signals)
+    _inertia_figure(plt, save, signals)
+    return paths
+
+
+def _activation_figure(plt, save, results: dict) -> None:
+    """Mean muscle activation of every case beside the seed's."""
     keys = [k for k in results if "J_m" not in k[1]]
     fig, ax = plt.subplots(figsize=(10, 4))
     x = np.arange(len(keys))
@@ -169,48 +178,52 @@ def figures(out: Path, results: dict, signals: dict) -> list[Path]:
     ax.grid(alpha=0.3, axis="y")
     save(fig, "mean_activation.png")
 
-    for task in ("tracking", "predictive"):
-        cases = [c for (t, c) in results if t == task and "J_m" not in c]
-        # kinematics (Figs 6.2 / 6.5)
-        fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
-        for c in cases:
-            s = signals[(task, c)]
-            for col, j in enumerate(("r_shoulder_elev", "r_elbow_flex")):
-                axes[0, col].plot(s["time_s"], s[f"{j}_deg"], label=c)
-                axes[1, col].plot(s["time_s"], s[f"{j}_speed_deg_s"], label=c)
-        any_sig = signals[(task, cases[0])]
-        for col, j in enumerate(("r_shoulder_elev", "r_elbow_flex")):
-            if f"{j}_target_deg" in any_sig:
-                axes[0, col].plot(any_sig["time_s"], any_sig[f"{j}_target_deg"], "k--", lw=1, label="target")
-            axes[0, col].set_title(f"{j} (deg)", fontsize=10)
-            axes[1, col].set_title(f"{j} speed (deg/s)", fontsize=10)
-            axes[1, col].set_xlabel("time (s)")
-        for a in axes.flat:
-            a.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"{task}: kinematics", fontsize=11)
-        save(fig, f"kinematics_{task}.png")
-        # device (Figs 6.4 / 6.7)
-        dev_cases = [c for c in cases if c != "NA" and c.startswith(("IT", "DCM-30W"))]
-        fig, axes = plt.subplots(1, 5, figsize=(17, 3.4))
-        for c in dev_cases:
-            s = signals[(task, c)]
-            axes[0].plot(s["time_s"], s["device_control"], label=c)
-            axes[1].plot(s["time_s"], s.get("output_torque_nm", s["device_torque_nm"]), label=c)
-            if "voltage_v" in s:
-                axes[2].plot(s["time_s"], s["voltage_v"], label=c)
-                axes[3].plot(s["time_s"], s["rotor_speed_rad_s"], label=c)
-                axes[4].plot(s["time_s"], s["current_a"], label=c)
-        for a, title in zip(axes, ("device control (-)", "device output torque (N m)", "DCM voltage (V)",
-                                   "DCM rotor speed (rad/s)", "DCM current (A)")):
-            a.set_title(title, fontsize=10)
-            a.set_xlabel("time (s)")
-            a.grid(alpha=0.3)
-        axes[0].legend(fontsize=7)
-        fig.suptitle(f"{task}: assistive device", fontsize=11)
-        save(fig, f"device_{task}.png")
 
-    # motor sizes (Figs 6.9 / 6.10)
+def _task_figures(plt, save, task: str, results: dict, signals: dict) -> None:
+    """One task's kinematics (Figs 6.2 / 6.5) and device signals (Figs 6.4 / 6.7)."""
+    cases = [c for (t, c) in results if t == task and "J_m" not in c]
+    # kinematics (Figs 6.2 / 6.5)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for c in cases:
+        s = signals[(task, c)]
+        for col, j in enumerate(("r_shoulder_elev", "r_elbow_flex")):
+            axes[0, col].plot(s["time_s"], s[f"{j}_deg"], label=c)
+            axes[1, col].plot(s["time_s"], s[f"{j}_speed_deg_s"], label=c)
+    any_sig = signals[(task, cases[0])]
+    for col, j in enumerate(("r_shoulder_elev", "r_elbow_flex")):
+        if f"{j}_target_deg" in any_sig:
+            axes[0, col].plot(any_sig["time_s"], any_sig[f"{j}_target_deg"], "k--", lw=1, label="target")
+        axes[0, col].set_title(f"{j} (deg)", fontsize=10)
+        axes[1, col].set_title(f"{j} speed (deg/s)", fontsize=10)
+        axes[1, col].set_xlabel("time (s)")
+    for a in axes.flat:
+        a.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{task}: kinematics", fontsize=11)
+    save(fig, f"kinematics_{task}.png")
+    # device (Figs 6.4 / 6.7)
+    dev_cases = [c for c in cases if c != "NA" and c.startswith(("IT", "DCM-30W"))]
+    fig, axes = plt.subplots(1, 5, figsize=(17, 3.4))
+    for c in dev_cases:
+        s = signals[(task, c)]
+        axes[0].plot(s["time_s"], s["device_control"], label=c)
+        axes[1].plot(s["time_s"], s.get("output_torque_nm", s["device_torque_nm"]), label=c)
+        if "voltage_v" in s:
+            axes[2].plot(s["time_s"], s["voltage_v"], label=c)
+            axes[3].plot(s["time_s"], s["rotor_speed_rad_s"], label=c)
+            axes[4].plot(s["time_s"], s["current_a"], label=c)
+    for a, title in zip(axes, ("device control (-)", "device output torque (N m)", "DCM voltage (V)",
+                               "DCM rotor speed (rad/s)", "DCM current (A)")):
+        a.set_title(title, fontsize=10)
+        a.set_xlabel("time (s)")
+        a.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{task}: assistive device", fontsize=11)
+    save(fig, f"device_{task}.png")
+
+
+def _motor_figure(plt, save, results: dict, signals: dict) -> None:
+    """The DC motor sizes in tracking (Figs 6.9 / 6.10)."""
     motors = [c for c in ("DCM-15W", "DCM-30W", "DCM-70W") if ("tracking", c) in results]
     if motors:
         fig, axes = plt.subplots(1, 3, figsize=(13, 3.5))
@@ -231,7 +244,9 @@ def figures(out: Path, results: dict, signals: dict) -> list[Path]:
         fig.suptitle("tracking: DC motor sizes", fontsize=11)
         save(fig, "motors_tracking.png")
 
-    # rotor inertia (Fig 6.8)
+
+def _inertia_figure(plt, save, signals: dict) -> None:
+    """What the rotor inertia adds to the output torque (Fig 6.8)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
     for a, task in zip(axes, ("tracking", "predictive")):
         if (task, "DCM-30W") not in signals:
@@ -248,7 +263,6 @@ def figures(out: Path, results: dict, signals: dict) -> list[Path]:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     save(fig, "rotor_inertia.png")
-    return paths
 
 
 # ---------------------------------------------------------------- main
