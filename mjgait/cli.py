@@ -104,7 +104,8 @@ def _report(summary: dict, out) -> None:
         print(f"energy (W): metabolic {budget['metabolic_w']:.0f} ({budget['metabolics']}; {others}); "
               f"fibres +{budget['fibre_positive_power_w']:.0f} / "
               f"{budget['fibre_negative_power_w']:.0f}; dissipated in the fibre dampers {budget['fibre_damper_w']:.0f}, "
-              f"in the joints' damping {budget['joint_damping_w']:.0f}")
+              f"in the joints' damping {budget['joint_damping_w']:.0f}, in the joint limits' dampers "
+              f"{budget.get('joint_limit_damper_w', float('nan')):.0f}")
     if summary.get("success") is False:
         print("the solver did NOT converge: the files are written, marked success: false; try --max-iter, "
               "another --guess, or fewer --intervals", file=sys.stderr)

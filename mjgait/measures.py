@@ -133,10 +133,11 @@ def energy_budget(sol, model: Model, metabolics: str | None = None) -> dict:
     the metabolic rate by the model ``metabolics`` (None: ``DEFAULT_METABOLICS``; exact) and
     its parts (activation and maintenance heat, shortening heat, contractile work), the rate
     by every model of ``mjgait.metabolics.METABOLIC_MODELS`` (``metabolic_w_by_model``), the
-    contractile elements' positive and negative mechanical power, and what the two numerical
+    contractile elements' positive and negative mechanical power, and what the numerical
     dampers dissipate: the compliant fibre's damper (F0 beta v~ times the fibre velocity,
-    v~ = v / (vmax L0); ``mjgait.muscles``) and the joints' viscous damping (sum of b_j
-    qdot_j^2, ``dof_damping``).  Needs the muscle sensors of gait2d, as :func:`metabolic_cost`."""
+    v~ = v / (vmax L0); ``mjgait.muscles``), the joints' viscous damping (sum of b_j
+    qdot_j^2, ``dof_damping``) and the passive joint limits' dampers, which act only beyond
+    a limit (``joint_limit_damper_w``; ``mjgait.limits``).  Needs the muscle sensors of gait2d, as :func:`metabolic_cost`."""
     from .metabolics import (  # noqa: PLC0415
         DEFAULT_METABOLICS,
         METABOLIC_MODELS,
@@ -168,6 +169,7 @@ def energy_budget(sol, model: Model, metabolics: str | None = None) -> dict:
     qdot = np.stack([sol.samples[:, cols[f"v:{name}"]] for name in model.joint_names], axis=1)
     b = np.array([model.mj.dof_damping[model.mj.jnt_dofadr[model.mj.joint(n).id]] for n in model.joint_names])
     joints = qdot ** 2 @ b
+    limits = _limit_damper_power(sol, model, cols)
 
     def mean(a):
         return float(np.mean(np.sum(a, axis=-1))) if np.ndim(a) > 1 else float(np.mean(a))
@@ -178,7 +180,29 @@ def energy_budget(sol, model: Model, metabolics: str | None = None) -> dict:
             "shortening_heat_w": mean(rates.shortening), "contractile_work_w": mean(rates.work),
             "fibre_positive_power_w": mean(np.maximum(ce_power, 0.0)),
             "fibre_negative_power_w": mean(np.minimum(ce_power, 0.0)),
-            "fibre_damper_w": mean(damper), "joint_damping_w": mean(joints)}
+            "fibre_damper_w": mean(damper), "joint_damping_w": mean(joints),
+            "joint_limit_damper_w": mean(limits)}
+
+
+def _limit_damper_power(sol, model: Model, cols: dict) -> np.ndarray:
+    """Power (W, >= 0) that the passive joint limits' dampers (``mjgait.limits``: damping that
+    acts beyond a limit) dissipate, per sample (summed over limits): the limit's moment less
+    its springs' (the same moment at zero damping), times the joint's speed, negated."""
+    from ._native import limit_moment  # noqa: PLC0415
+    from .limits import limit_mask  # noqa: PLC0415
+
+    mj = model.mj
+    out = np.zeros(sol.samples.shape[0])
+    for i in np.flatnonzero(limit_mask(mj)):
+        joint = mj.joint(int(mj.actuator_trnid[i, 0])).name
+        if f"q:{joint}" not in cols:
+            continue
+        lo, hi, k_lo, k_hi, c, width = (float(x) for x in mj.actuator_gainprm[i, 1:7])
+        q, v = sol.samples[:, cols[f"q:{joint}"]], sol.samples[:, cols[f"v:{joint}"]]
+        damped = np.array([limit_moment(a, w, lo, hi, k_lo, k_hi, c, width) for a, w in zip(q, v)])
+        springs = np.array([limit_moment(a, w, lo, hi, k_lo, k_hi, 0.0, width) for a, w in zip(q, v)])
+        out -= (damped - springs) * v
+    return out
 
 
 def socket_loads(stride: Stride, side: str = "r", body_weight_n: float | None = None) -> dict:

@@ -96,6 +96,22 @@ def fibre_damping(beta: float):
     return _named(f"fibre_damping_{beta:g}", edit)
 
 
+def knee_limit(damping: float | None = None, extension_deg: float | None = None):
+    """The knee's passive extension limit (``mjgait.limits``, actuators ``limit_knee_angle_<s>``):
+    its damping beyond the limits (N m s/rad; the model's 15) and/or the angle where the
+    extension spring starts (deg of flexion, + hyperextension; the model's -2)."""
+    def edit(spec: mujoco.MjSpec) -> None:
+        for side in ("r", "l"):
+            act = spec.actuator(f"limit_knee_angle_{side}")
+            prm = np.array(act.gainprm, dtype=float)
+            if damping is not None:
+                prm[5] = damping
+            if extension_deg is not None:
+                prm[2] = np.radians(extension_deg)
+            act.gainprm = prm
+    return _named(f"knee_limit_{damping}_{extension_deg}", edit)
+
+
 STARTS = ("library", "pattern")
 """Each model is solved from the library gait (warm) and from scratch; the lower converged J is kept."""
 CONFIGS = {
@@ -109,6 +125,9 @@ CONFIGS = {
     "both dampers down (0.1 N m s/rad and 0.05)": (joint_damping(0.1), fibre_damping(0.05)),
     "both dampers down and SOL/GAS slack -3 %": (joint_damping(0.1), fibre_damping(0.05),
                                                 slack_scale(("sol", "gas"), 0.97)),
+    # the knee's terminal-swing brake (issue 30): the damped extension limit absorbs ~5 J a step
+    "knee limit undamped (15 -> 0 N m s/rad)": (knee_limit(damping=0.0),),
+    "knee limit undamped and its extension stop at 0 deg (was 2 deg flexion)": (knee_limit(damping=0.0, extension_deg=0.0),),
 }
 
 
@@ -128,14 +147,17 @@ def landmarks(out: Path, summary: dict, body_weight_n: float) -> dict:
             "cot_gross": g["cost_of_transport_gross_j_per_m_kg"],
             "E_kinematics_sd": summary.get("E_kinematics_sd"), "E_grf_sd": summary.get("E_grf_sd"),
             "fibre_damper_w": summary["energy_budget_w"]["fibre_damper_w"],
-            "joint_damping_w": summary["energy_budget_w"]["joint_damping_w"]}
+            "joint_damping_w": summary["energy_budget_w"]["joint_damping_w"],
+            "joint_limit_damper_w": summary["energy_budget_w"]["joint_limit_damper_w"],
+            "knee_heel_strike_deg": g["heel_strike_knee_flexion_deg"], "loading_knee_deg": g["loading_knee_flexion_deg"]}
 
 
 def data_landmarks(reference: Path) -> dict:
     cycle = read_gait_csv(reference, body_weight_n=1.0)
     return {"ankle_heel_strike_deg": _at(cycle, "ankle_angle_r", 0.0), "ankle_10pct_deg": _at(cycle, "ankle_angle_r", 10.0),
             "peak_plantarflexion_deg": float(-np.degrees(np.min(cycle.mean["ankle_angle_r"]))),
-            "ankle_swing_deg": _at(cycle, "ankle_angle_r", 85.0)}
+            "ankle_swing_deg": _at(cycle, "ankle_angle_r", 85.0), "knee_heel_strike_deg": -_at(cycle, "knee_angle_r", 0.0),
+            "loading_knee_deg": float(-np.degrees(np.min(cycle.mean["knee_angle_r"][cycle.pct <= 25.0])))}
 
 
 def _other(row: dict) -> str:
@@ -148,18 +170,21 @@ def markdown(data: dict) -> str:
              "weights, 25 intervals, 1.3 m/s) re-solved with one change each, from the library gait and from scratch "
              "(`--start pattern`), the lower converged J kept; right leg, angles + dorsiflexion, from heel strike.",
              "",
-             "| model | converged | J | ankle at heel strike (°) | at 10 % (°) | push-off plantarflexion (°) | "
-             "swing, 85 % (°) | vGRF valley (BW) | peak MTP (°) | gross CoT | E kin / GRF (SD) | dampers fibre / joint (W) "
-             "| kept start (the other's J) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-             f"| data | — | — | {d['ankle_heel_strike_deg']:.1f} | {d['ankle_10pct_deg']:.1f} | "
+             "| model | converged | J | knee at heel strike / loading (° flexion) | ankle at heel strike (°) | at 10 % (°) "
+             "| push-off plantarflexion (°) | swing, 85 % (°) | vGRF valley (BW) | peak MTP (°) | gross CoT "
+             "| E kin / GRF (SD) | dampers fibre / joint / joint limits (W) | kept start (the other's J) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+             f"| data | — | — | {d['knee_heel_strike_deg']:.1f} / {d['loading_knee_deg']:.1f} "
+             f"| {d['ankle_heel_strike_deg']:.1f} | {d['ankle_10pct_deg']:.1f} | "
              f"{d['peak_plantarflexion_deg']:.1f} | {d['ankle_swing_deg']:.1f} | 0.68 | — | 3.4 ± 0.4 | — | — | — |"]
     for name, r in data["rows"].items():
-        lines.append(f"| {name} | {'yes' if r['success'] else '**no**'} | {r['J']:.4f} | {r['ankle_heel_strike_deg']:.1f} | "
+        lines.append(f"| {name} | {'yes' if r['success'] else '**no**'} | {r['J']:.4f} | "
+                     f"{r.get('knee_heel_strike_deg', float('nan')):.1f} / {r.get('loading_knee_deg', float('nan')):.1f} | "
+                     f"{r['ankle_heel_strike_deg']:.1f} | "
                      f"{r['ankle_10pct_deg']:.1f} | {r['peak_plantarflexion_deg']:.1f} | {r['ankle_swing_deg']:.1f} | "
                      f"{r['grf_valley_bw']:.2f} | {r['peak_mtp_deg']:.0f} | {r['cot_gross']:.2f} | "
                      f"{r['E_kinematics_sd']:.2f} / {r['E_grf_sd']:.2f} | {r['fibre_damper_w']:.0f} / "
-                     f"{r['joint_damping_w']:.0f} | {_other(r)} |")
+                     f"{r['joint_damping_w']:.0f} / {r.get('joint_limit_damper_w', float('nan')):.0f} | {_other(r)} |")
     return "\n".join(lines) + "\n"
 
 

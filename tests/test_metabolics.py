@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import itertools
 
@@ -399,21 +400,34 @@ def test_energy_budget_balances_the_muscles_power_over_the_default_gait():
     inside = b["fibre_positive_power_w"] + b["fibre_negative_power_w"] - b["fibre_damper_w"]
     assert b["fibre_positive_power_w"] > 20 and b["fibre_damper_w"] > 1 and b["fibre_negative_power_w"] < 0
     assert abs(to_skeleton - inside) < 0.05 * b["fibre_positive_power_w"], (to_skeleton, inside, b)
-    data = mujoco.MjData(model.mj)
+    from mjgait.limits import limit_mask
+
+    springs_only = copy.deepcopy(model.mj)  # the limits' springs alone: their dampers off
+    limits = np.flatnonzero(limit_mask(model.mj))
+    springs_only.actuator_gainprm[limits, 5] = 0.0
+    data, data_springs = mujoco.MjData(model.mj), mujoco.MjData(springs_only)
     q = [cols[f"q:{n}"] for n in model.joint_names]
     v = [cols[f"v:{n}"] for n in model.joint_names]
-    dissipated = []
+    dissipated, in_limits = [], []
     for row in sol.samples:
-        data.qpos[:] = 0.0
-        data.qvel[:] = 0.0
-        for n, iq, iv in zip(model.joint_names, q, v, strict=True):
-            j = model.mj.joint(n).id
-            data.qpos[model.mj.jnt_qposadr[j]] = row[iq]
-            data.qvel[model.mj.jnt_dofadr[j]] = row[iv]
+        for d in (data, data_springs):
+            d.qpos[:] = 0.0
+            d.qvel[:] = 0.0
+            for n, iq, iv in zip(model.joint_names, q, v, strict=True):
+                j = model.mj.joint(n).id
+                d.qpos[model.mj.jnt_qposadr[j]] = row[iq]
+                d.qvel[model.mj.jnt_dofadr[j]] = row[iv]
         mujoco.mj_forward(model.mj, data)
+        mujoco.mj_forward(springs_only, data_springs)
         dissipated.append(-float(data.qfrc_damper @ data.qvel))
+        speed = data.qvel[model.mj.jnt_dofadr[model.mj.actuator_trnid[limits, 0]]]
+        in_limits.append(-float((data.actuator_force[limits] - data_springs.actuator_force[limits]) @ speed))
     assert b["joint_damping_w"] == pytest.approx(np.mean(dissipated), rel=1e-9)
     assert b["joint_damping_w"] > 1
+    # what the limits' dampers dissipate, as MuJoCo's own actuator forces say (the library gait's
+    # terminal swing ends on the knee's extension limit)
+    assert b["joint_limit_damper_w"] == pytest.approx(np.mean(in_limits), rel=1e-6)
+    assert b["joint_limit_damper_w"] > 1
     # the metabolic rate of the summary is the budget's, by the named model, the others beside it
     cot = metabolic_cost(sol, model)
     assert cot["metabolic_rate_w"] == pytest.approx(b["metabolic_w"], rel=1e-12)
