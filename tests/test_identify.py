@@ -400,6 +400,27 @@ def test_each_strategy_reports_its_estimate_stop_and_intervals(tmp_path, strateg
             (tmp_path / identify.LOCAL_DIR / "result.json").read_text())["evaluations"]
 
 
+def test_cma_local_resumed_after_the_handover_starts_its_local_stage(tmp_path):
+    """Killed after CMA-ES handed over but before the local stage saved a checkpoint, the
+    run resumes: CMA-ES's checkpoint is complete, the local stage starts afresh and ends
+    where the uninterrupted run ends."""
+    import shutil
+
+    from mjgait.bilevel import SerialExecutor
+
+    lo, hi = [0.1] * 4, [200.0] * 4
+    kw = dict(strategy="cma+local", w0=np.array([3.0, 12.0, 9.0, 6.0]), warm="start.npz",
+              names=list(identify.WEIGHT_NAMES), force=False, callback=None, stream=io.StringIO(),
+              cma={"sigma0": 1.0, "popsize": 6, "maxiter": 8, "seed": 2, "restarts": 0})
+    with SerialExecutor() as ex:
+        full = identify._search(_residual_fitness, lo, hi, tmp_path / "full", executor=ex, resume=False, **kw)
+    shutil.copytree(tmp_path / "full", tmp_path / "cut")
+    shutil.rmtree(tmp_path / "cut" / identify.LOCAL_DIR)  # the kill came before the local stage's first save
+    with SerialExecutor() as ex:
+        again = identify._search(_residual_fitness, lo, hi, tmp_path / "cut", executor=ex, resume=True, **kw)
+    assert again.w.tolist() == full.w.tolist() and again.e == full.e
+
+
 def test_an_unknown_strategy_is_refused_before_any_work(tmp_path):
     with pytest.raises(ConfigError, match=r"cma, local, cma\+local"):
         identify.run_synthetic(tmp_path / "out", strategy="newton", stream=io.StringIO())

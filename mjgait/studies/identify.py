@@ -681,6 +681,7 @@ def _search(fitness, lower, upper, out: Path, *, strategy: str, w0, warm, names,
     BilevelResult; for 'cma+local' the local stage's, with the CMA-ES stage's under
     ``first_stage``."""
     from ..bilevel.local import local_search  # noqa: PLC0415
+    from ..bilevel.store import CHECKPOINT  # noqa: PLC0415
 
     local = dict(local or {})
     if strategy == "local":
@@ -695,8 +696,10 @@ def _search(fitness, lower, upper, out: Path, *, strategy: str, w0, warm, names,
     start_w, start = (res.mean_w, res.mean_payload) if use_mean else (res.w, res.payload)
     print(f"local least squares from CMA-ES's {'distribution mean' if use_mean else 'best evaluation'} "
           f"{[round(float(v), 4) for v in start_w]}", file=stream, flush=True)
+    # a run resumed after CMA-ES handed over but before the local stage saved anything starts that stage afresh
+    local_resume = resume and (out / LOCAL_DIR / CHECKPOINT).exists()
     loc = local_search(fitness, lower, upper, out / LOCAL_DIR, w0=start_w, warm_start=start or str(warm),
-                       names=names, executor=executor, resume=resume, force=force, **local)
+                       names=names, executor=executor, resume=local_resume, force=force, **local)
     loc.local["first_stage"] = {"strategy": "cma", "w": [float(v) for v in start_w], "e": float(
         res.mean_e if use_mean else res.e), "generations": res.generations, "evaluations": res.evaluations,
         "converged": res.converged, "message": res.message}
