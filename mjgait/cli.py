@@ -222,28 +222,45 @@ def _bounds(args: argparse.Namespace, experimental: bool = False):
     return config.box("--lower", lo, "--upper", hi, count=len(default[0]))
 
 
-def _add_bilevel_common(p: argparse.ArgumentParser) -> None:
+def _add_bilevel_common(p: argparse.ArgumentParser, *, experimental: bool) -> None:
+    from .studies.identify import (  # noqa: PLC0415
+        DEFAULT_RESTARTS,
+        DEFAULT_STRATEGY,
+        EXPERIMENTAL_INTERVALS,
+        EXPERIMENTAL_RESTARTS,
+        EXPERIMENTAL_STARTS,
+        EXPERIMENTAL_STRATEGY,
+        SYNTHETIC_INTERVALS,
+        SYNTHETIC_STARTS,
+    )
+
+    restarts = EXPERIMENTAL_RESTARTS if experimental else DEFAULT_RESTARTS
+    intervals = EXPERIMENTAL_INTERVALS if experimental else SYNTHETIC_INTERVALS
+    starts = EXPERIMENTAL_STARTS if experimental else SYNTHETIC_STARTS
+    strategy = EXPERIMENTAL_STRATEGY if experimental else DEFAULT_STRATEGY
     p.add_argument("--out", required=True, help="output folder (holds the checkpoint)")
     p.add_argument("--seed", type=int, default=1, help="CMA-ES seed")
     p.add_argument("--generations", type=int, default=120,
                    help="CMA-ES generations per run (maximum; default 120)")
     p.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default 4 + 3 ln n)")
-    p.add_argument("--restarts", type=int, default=1,
-                   help="IPOP restarts, population doubled, when a run stalls or converges early (default 1)")
+    p.add_argument("--restarts", type=int, default=restarts,
+                   help=f"IPOP restarts, population doubled, when a run stalls or converges early (default {restarts})")
     p.add_argument("--start-weights", type=_floats, default=None, help="start of the search (one value per parameter)")
     p.add_argument("--lower", type=_floats, default=None, help="lower bounds (one per parameter, > 0; default 0.1 each, or the cost's Table S-3 box)")
     p.add_argument("--upper", type=_floats, default=None, help="upper bounds (one per parameter; default 200 each, 2000 for experimental J11)")
-    p.add_argument("--intervals", type=int, default=15, help="lower-level intervals (default 15, the seed's grid)")
+    p.add_argument("--intervals", type=int, default=intervals,
+                   help=f"lower-level intervals (default {intervals}" + (", as `mjgait predict`)" if experimental
+                                                                          else ", the seed's grid)"))
     p.add_argument("--substeps", type=int, default=None, help="physics steps per interval (default: 150 per half cycle)")
     p.add_argument("--speed", type=float, default=1.3)
     p.add_argument("--starts", default=None, choices=("both", "best", "reference", "nearest"),
                    help="where each lower level starts: the best solution so far, the reference gait (synthetic: "
                         "the target; experimental: the tracking solution), both (the lower J kept), or the "
-                        "evaluated point nearest to each sample "
-                        "(default: reference for synthetic, best for experimental)")
+                        f"evaluated point nearest to each sample (default {starts})")
     p.add_argument("--strategy", default=None, metavar="{cma,local,cma+local}",
-                   help="the upper level's search: CMA-ES (the dissertation's method, default), local least "
-                        "squares on e's residuals (parallel finite-difference Jacobian), or CMA-ES then local")
+                   help="the upper level's search: CMA-ES (the dissertation's method), local least squares on e's "
+                        "residuals (parallel finite-difference Jacobian), or CMA-ES then local from its best "
+                        f"(default {strategy})")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address (tcp://host:port); default: local processes, one per core")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -591,7 +608,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--refine-generations", type=int, default=None,
                    help="generations of the second, tighter-lower-level stage from the first run's estimate "
                         "(0: none; default 15)")
-    _add_bilevel_common(p)
+    _add_bilevel_common(p, experimental=False)
     p.set_defaults(func=_bilevel_synthetic)
     p = bsub.add_parser("experimental", help="Problem 3: fit a cost's parameters (J11's weights by default) to "
                                              "measured gait")
@@ -601,7 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "weights, J8-J12's term weights: the box the seed searched, Table S-3)")
     p.add_argument("--tolx", type=float, default=None, help="CMA-ES stop: step size in box units (default 0.01)")
     p.add_argument("--tolfun", type=float, default=None, help="CMA-ES stop: flat best e (default 1e-5)")
-    _add_bilevel_common(p)
+    _add_bilevel_common(p, experimental=True)
     p.set_defaults(func=_bilevel_experimental)
     _add_toy_parser(bsub)
 

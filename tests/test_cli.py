@@ -100,11 +100,20 @@ def test_bilevel_starts_option_offers_the_studies_choices_and_defaults_per_probl
     args = p.parse_args(["bilevel", "synthetic", "--out", "o", "--starts", "both"])
     assert args.starts == "both" and p.parse_args(["bilevel", "synthetic", "--out", "o"]).starts is None
     q = argparse.ArgumentParser()
-    _add_bilevel_common(q)
+    _add_bilevel_common(q, experimental=True)
     assert tuple(next(a for a in q._actions if a.dest == "starts").choices) == identify.LOWER_LEVEL_STARTS
     # left unset, each study uses its own default
     assert inspect.signature(identify.run_synthetic).parameters["starts"].default == "reference"
-    assert inspect.signature(identify.run_experimental).parameters["starts"].default == "best"
+    assert inspect.signature(identify.run_experimental).parameters["starts"].default == "nearest"
+    # the command line's defaults are each problem's own (Problem 3: CMA-ES then the local search,
+    # no IPOP restart, on the prediction's 25 intervals)
+    for problem, fn, extra in (("synthetic", identify.run_synthetic, []),
+                               ("experimental", identify.run_experimental, ["--reference", "r.csv"])):
+        args = p.parse_args(["bilevel", problem, "--out", "o", *extra])
+        sig = inspect.signature(fn).parameters
+        assert args.intervals == sig["n_intervals"].default and args.restarts == sig["restarts"].default
+    assert inspect.signature(identify.run_experimental).parameters["strategy"].default == "cma+local"
+    assert p.parse_args(["bilevel", "experimental", "--out", "o", "--reference", "r.csv"]).intervals == 25
 
 
 def test_bilevel_synthetic_passes_refine_generations_and_its_help_states_the_default(monkeypatch, capsys):

@@ -68,7 +68,7 @@ DEFAULT_RESTARTS = 1
 # Problem 2 under MuJoCo 4.1.0, ||w - w*|| for seeds 1 / 2 / 3: best 25.5 / - / 13.6 (old
 # target), both 10.0 / 0.33 / 10.2 (stopped at generations 46 / 92 / 58), reference 0.45 / 0.29 /
 # 0.35 (seed 3 after its IPOP restart; 960 / 960 / 2608 evaluations).
-# Problem 3 keeps "best", the configuration its numbers were measured with.
+# Problem 3 used "best" until 2026-12-24 and now defaults to "nearest" (EXPERIMENTAL_STARTS).
 # "nearest": each sample from the evaluated point nearest to it (CMA-ES's warm_from='nearest';
 # the local search always starts its lower levels so).
 LOWER_LEVEL_STARTS = ("both", "best", "reference", "nearest")
@@ -89,11 +89,20 @@ REFINE_SIGMA = 0.05  # box units: ~4 % in each weight (the first run's spread ne
 REFINE_OBJ_CHANGE_TOL = 1e-6
 REFINE_MAX_ITER = 1000
 SYNTHETIC_STARTS = "reference"
+SYNTHETIC_INTERVALS = 15  # the seed's grid
 # Problem 3's stop criteria: the distribution narrower than 0.01 box units (about 1 % in
 # each weight over the 0.1..2000 box) or best e flat to 1e-5 over cma's history window.
 EXPERIMENTAL_TOLX = 0.01
 EXPERIMENTAL_TOLFUN = 1e-5
-EXPERIMENTAL_STARTS = "best"
+# Problem 3's defaults, measured on model revision 3 from the seed's weights (docs/notes/
+# identification.md): CMA-ES from nearest starts hands over to the local search, which stops
+# on gtol — 38 min whole process on 2 cores.  The earlier defaults (CMA-ES alone, 'best'
+# starts, one IPOP restart, 15 intervals) stalled unconverged after ~6 h on revision 1, and
+# their 15-interval weights did not carry over to the 25-interval prediction.
+EXPERIMENTAL_STARTS = "nearest"
+EXPERIMENTAL_STRATEGY = "cma+local"
+EXPERIMENTAL_RESTARTS = 0  # the local stage, not an IPOP restart, follows CMA-ES's stall
+EXPERIMENTAL_INTERVALS = 25  # as `mjgait predict`, so the weights are identified on the mesh they are used on
 STRATEGIES = ("cma", "local", "cma+local")
 """The upper level's search (``--strategy``): CMA-ES (the dissertation's method, a global
 search), the local least-squares search on e's residuals (mjgait.bilevel.local), or
@@ -270,7 +279,7 @@ def run_synthetic(out: Path, *, true_weights=TRUE_WEIGHTS, start_weights=None, s
                   lower_level_start=SEED_J11_WEIGHTS,
                   bounds=DEFAULT_BOUNDS, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
                   restarts: int = DEFAULT_RESTARTS,
-                  n_intervals: int = 15, substeps: int | None = None, speed: float = DEFAULT_SPEED,
+                  n_intervals: int = SYNTHETIC_INTERVALS, substeps: int | None = None, speed: float = DEFAULT_SPEED,
                   variant: str = DEFAULT_GAIT_VARIANT, sd_reference: Path | None = None, sd_policy: str = metrics.GROUP_SD.name,
                   starts: str = SYNTHETIC_STARTS, refine_generations: int = REFINE_GENERATIONS,
                   strategy: str = DEFAULT_STRATEGY, local_options: dict | None = None,
@@ -514,11 +523,12 @@ def experimental_defaults(cost: str) -> tuple[tuple[float, ...], tuple[tuple[flo
 
 def run_experimental(out: Path, reference: Path, *, cost: str = "J11", start_weights=None, seed: int = 1,
                      bounds=None, popsize: int | None = None, maxiter: int = 120, sigma0: float = 2.5,
-                     restarts: int = DEFAULT_RESTARTS,
-                     n_intervals: int = 15, substeps: int | None = None, speed: float = DEFAULT_SPEED,
+                     restarts: int = EXPERIMENTAL_RESTARTS,
+                     n_intervals: int = EXPERIMENTAL_INTERVALS, substeps: int | None = None,
+                     speed: float = DEFAULT_SPEED,
                      variant: str = DEFAULT_GAIT_VARIANT, sd_policy: str = metrics.GROUP_SD.name,
                      starts: str = EXPERIMENTAL_STARTS, tolx: float = EXPERIMENTAL_TOLX,
-                     tolfun: float = EXPERIMENTAL_TOLFUN, strategy: str = DEFAULT_STRATEGY,
+                     tolfun: float = EXPERIMENTAL_TOLFUN, strategy: str = EXPERIMENTAL_STRATEGY,
                      local_options: dict | None = None, scheduler: str | None = None, resume: bool = False,
                      force: bool = False, stream=None, callback=None, command: str | None = None) -> dict:
     """Problem 3: fit a cost's parameters (J11's weights by default; any named cost with
