@@ -325,7 +325,9 @@ def _figure(path: Path, res, data) -> None:
     import matplotlib.pyplot as plt
 
     names = data["parameters"]
-    fig, axes = plt.subplots(1, 1 + len(names), figsize=(5 * (1 + len(names)), 4))
+    panels = 1 + (len(names) if data["sweep"] else 0)  # no sweep (--sweep 0): no empty sweep panels
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4), squeeze=False)
+    axes = axes[0]
     ok = [r for r in res.records if r.success]
     bad = [r for r in res.records if not r.success]
     ax = axes[0]
@@ -354,8 +356,8 @@ def _figure(path: Path, res, data) -> None:
     if len(names) == 2:
         _log_axis(ax, "y", data["lower"][1], data["upper"][1])
     ax.set_xlabel(_label(names[0]))
-    ax.set_title("every evaluation")
-    for ax, (i, name) in zip(axes[1:], enumerate(names), strict=True):
+    ax.set_title("every evaluation" + ("" if data.get("converged") else " (search not converged: * its best)"))
+    for ax, (i, name) in zip(axes[1:], enumerate(names), strict=False):
         rows = data["sweep"].get(name, [])
         ax.plot([r["w"][i] for r in rows if r["success"]], [r["value"] for r in rows if r["success"]], "o-")
         if data["success"]:
