@@ -105,7 +105,7 @@ def _report(summary: dict, out) -> None:
               f"fibres +{budget['fibre_positive_power_w']:.0f} / "
               f"{budget['fibre_negative_power_w']:.0f}; dissipated in the fibre dampers {budget['fibre_damper_w']:.0f}, "
               f"in the joints' damping {budget['joint_damping_w']:.0f}, in the joint limits' dampers "
-              f"{budget.get('joint_limit_damper_w', float('nan')):.0f}")
+              f"{budget['joint_limit_damper_w']:.0f}")
     if summary.get("success") is False:
         print("the solver did NOT converge: the files are written, marked success: false; try --max-iter, "
               "another --guess, or fewer --intervals", file=sys.stderr)

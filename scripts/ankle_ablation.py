@@ -179,12 +179,12 @@ def markdown(data: dict) -> str:
              f"{d['peak_plantarflexion_deg']:.1f} | {d['ankle_swing_deg']:.1f} | 0.68 | — | 3.4 ± 0.4 | — | — | — |"]
     for name, r in data["rows"].items():
         lines.append(f"| {name} | {'yes' if r['success'] else '**no**'} | {r['J']:.4f} | "
-                     f"{r.get('knee_heel_strike_deg', float('nan')):.1f} / {r.get('loading_knee_deg', float('nan')):.1f} | "
+                     f"{r['knee_heel_strike_deg']:.1f} / {r['loading_knee_deg']:.1f} | "
                      f"{r['ankle_heel_strike_deg']:.1f} | "
                      f"{r['ankle_10pct_deg']:.1f} | {r['peak_plantarflexion_deg']:.1f} | {r['ankle_swing_deg']:.1f} | "
                      f"{r['grf_valley_bw']:.2f} | {r['peak_mtp_deg']:.0f} | {r['cot_gross']:.2f} | "
                      f"{r['E_kinematics_sd']:.2f} / {r['E_grf_sd']:.2f} | {r['fibre_damper_w']:.0f} / "
-                     f"{r['joint_damping_w']:.0f} / {r.get('joint_limit_damper_w', float('nan')):.0f} | {_other(r)} |")
+                     f"{r['joint_damping_w']:.0f} / {r['joint_limit_damper_w']:.0f} | {_other(r)} |")
     return "\n".join(lines) + "\n"
 
 
